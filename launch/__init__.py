@@ -1,0 +1,1 @@
+"""The local launcher: every service of config/pipeline.yaml as a supervised OS process."""
