@@ -1,0 +1,202 @@
+"""Frame sources of the capture service: one interface, three kinds (DESIGN §2).
+
+A :class:`FrameSource` delivers *ticks*: the images of all cameras taken at one moment, plus the
+ground truth when the source knows it.  Sources are pure (no sockets): the service shell
+(:mod:`kagami.capture.service`) paces them and publishes what they deliver.
+
+- ``synthetic`` — :class:`SyntheticSource`, the scripted performer of the synthetic studio;
+- ``camera:<ids>`` — :class:`kagami.capture.camera.CameraSource`, OpenCV ``VideoCapture`` devices;
+- ``video:<dir>`` — :class:`kagami.capture.video.VideoFolderSource`, one video per camera.
+
+:func:`open_source` builds one from a ``--source`` spec.
+"""
+from __future__ import annotations
+
+import collections
+import dataclasses
+import logging
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from kagami.runtime.cameras import CameraRig
+from kagami.runtime.errors import ConfigError, SourceError
+
+log = logging.getLogger(__name__)
+
+SOURCE_KINDS = ("synthetic", "camera:<ids>", "video:<dir>")
+
+
+@dataclasses.dataclass
+class Tick:
+    """The views of one capture moment.
+
+    Attributes:
+        index: tick number, strictly increasing from 0 (becomes the messages' ``seq``).
+        frame_index: position in the underlying script/video (equals ``index`` unless looping).
+        stamp_ns: wall-clock time in ns: at grab for cameras; for synthetic and video sources the
+            time the tick was read (the shell replaces it with the publication time it paces to).
+        images: camera name -> uint8 (H, W, 3) BGR image; a camera that failed is simply absent.
+        truth: body of the ``truth`` message (plain Python types), or None when unknown.
+    """
+
+    index: int
+    frame_index: int
+    stamp_ns: int
+    images: dict[str, np.ndarray]
+    truth: dict | None = None
+
+
+class FrameSource:
+    """What every source offers.
+
+    Attributes:
+        rig: the :class:`CameraRig` whose cameras the images belong to.
+        fps: nominal rate in ticks per second (the video's or script's rate; the camera's).
+        live: True when the source paces itself (cameras: ``read`` blocks until the next frame);
+            False when the shell must pace it (synthetic, video).
+    """
+
+    rig: CameraRig
+    fps: float
+    live: bool = False
+
+    def read(self) -> Tick | None:
+        """The next tick, or None at the end of the source."""
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Release devices and files (idempotent)."""
+
+    def stats(self) -> dict:
+        """Counters for status: at least ``fps`` (measured) and ``read_failures``, ``reconnects``."""
+        return {}
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class RateMeter:
+    """Measured rate (events per second) over the last ``window`` events, on a monotonic clock."""
+
+    def __init__(self, window: int = 30):
+        self._times: collections.deque[float] = collections.deque(maxlen=window)
+
+    def tick(self, now_s: float) -> None:
+        self._times.append(now_s)
+
+    def rate(self) -> float:
+        """Events per second over the window (0.0 until two events were seen)."""
+        if len(self._times) < 2:
+            return 0.0
+        span = self._times[-1] - self._times[0]
+        return (len(self._times) - 1) / span if span > 0 else 0.0
+
+
+class SyntheticSource(FrameSource):
+    """The synthetic studio (:class:`kagami.capture.studio.Studio`) as a source.
+
+    Finite: it ends after the scenario's last frame unless ``loop`` (then it restarts the script,
+    ``index`` keeps increasing, ``frame_index`` restarts at 0).
+    """
+
+    def __init__(self, rig: CameraRig, scenario: str = "tea", seed: int = 0, fps: float = 30.0,
+                 loop: bool = False, studio_factory: Callable | None = None):
+        if studio_factory is None:
+            from kagami.capture.studio import Studio as studio_factory  # noqa: N813
+        self.rig = rig
+        self.fps = float(fps)
+        self.loop = bool(loop)
+        self.studio = studio_factory(rig, scenario=scenario, seed=seed, fps=self.fps)
+        self.n_frames = int(self.studio.n_frames)
+        if self.n_frames <= 0:
+            raise SourceError(f"synthetic studio: scenario {scenario!r} has no frames at {fps} fps")
+        self._index = 0
+        self._meter = RateMeter()
+
+    def read(self) -> Tick | None:
+        frame_index = self._index % self.n_frames
+        if self._index >= self.n_frames and not self.loop:
+            return None
+        frame = self.studio.frame(frame_index)
+        tick = Tick(index=self._index, frame_index=frame_index, stamp_ns=time.time_ns(),
+                    images=dict(frame.images), truth=frame.truth)
+        self._index += 1
+        self._meter.tick(time.monotonic())
+        return tick
+
+    def stats(self) -> dict:
+        return {"fps": self._meter.rate(), "read_failures": 0, "reconnects": 0,
+                "frames_read": self._index}
+
+
+def parse_source(spec: str) -> tuple[str, str]:
+    """Split a ``--source`` spec into (kind, argument): ``"video:/d"`` -> ``("video", "/d")``.
+
+    Raises ConfigError for an unknown kind or a missing argument.
+    """
+    spec = str(spec or "").strip()
+    kind, _, arg = spec.partition(":")
+    kind = kind.strip().lower()
+    if kind == "synthetic" and not arg:
+        return "synthetic", ""
+    if kind in ("camera", "video") and arg.strip():
+        return kind, arg.strip()
+    raise ConfigError(f"--source {spec!r}: expected one of {', '.join(SOURCE_KINDS)} "
+                      "(e.g. camera:0,1 or video:recordings/tea)")
+
+
+def parse_devices(arg: str) -> list[int | str]:
+    """``"0,1"`` -> ``[0, 1]``; paths and URLs stay strings (``"/dev/video2,rtsp://h/s"``)."""
+    devices: list[int | str] = []
+    for part in arg.split(","):
+        part = part.strip()
+        if not part:
+            raise ConfigError(f"--source camera:{arg}: empty device in the list; "
+                              "give device indices or paths separated by commas, e.g. camera:0,1")
+        devices.append(int(part) if part.isdigit() else part)
+    return devices
+
+
+def open_source(spec: str, options: dict, rig: CameraRig | None = None, **factories) -> FrameSource:
+    """Build the source a ``--source`` spec names.
+
+    Args:
+        spec: ``synthetic``, ``camera:<ids>`` or ``video:<dir>``.
+        options: the capture options (``scenario``, ``seed``, ``fps``, ``loop``, ``cameras``,
+            ``verify``, ``reconnect_min_s``, ``reconnect_max_s``, ``rate``).
+        rig: the rig the launcher resolved (used when ``options["cameras"]`` is not given).
+        factories: ``studio_factory`` / ``capture_factory`` / ``sleep`` / ``clock`` for tests.
+    Raises:
+        ConfigError, SourceError, CalibrationError naming what is wrong and the fix.
+    """
+    kind, arg = parse_source(spec)
+    cameras = options.get("cameras")
+    if cameras:
+        rig = CameraRig.load(Path(cameras))
+    if kind == "video":
+        from kagami.capture.video import VideoFolderSource
+        return VideoFolderSource(arg, rig=rig if cameras else None, loop=bool(options.get("loop")),
+                                 verify=bool(options.get("verify", True)),
+                                 capture_factory=factories.get("capture_factory"))
+    if rig is None:
+        raise ConfigError(f"--source {spec}: no camera calibration; give --cameras <cameras.yaml> "
+                          "(the cameras are matched to the devices by order)")
+    if kind == "synthetic":
+        return SyntheticSource(rig, scenario=str(options.get("scenario", "tea")),
+                               seed=int(options.get("seed", 0)), fps=float(options.get("fps", 30.0)),
+                               loop=bool(options.get("loop")),
+                               studio_factory=factories.get("studio_factory"))
+    from kagami.capture.camera import CameraSource
+    rate = options.get("rate")
+    return CameraSource(parse_devices(arg), rig,
+                        fps=float(rate) if isinstance(rate, (int, float)) else None,
+                        capture_factory=factories.get("capture_factory"),
+                        backoff_min_s=float(options.get("reconnect_min_s", 0.5)),
+                        backoff_max_s=float(options.get("reconnect_max_s", 8.0)),
+                        sleep=factories.get("sleep"), clock=factories.get("clock"))
