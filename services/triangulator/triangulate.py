@@ -1,0 +1,245 @@
+"""N-view triangulation of 2D observations (paper §2.1, DESIGN §1.2): batched, with view rejection.
+
+Every observation is a pixel in one camera's (distorted) image.  It is undistorted into a ray through
+that camera's centre; each 3D point is the least-squares point closest to its rays (for a point with
+rays ``c_v + s d_v``: ``sum_v w_v (I - d_v d_v^T) p = sum_v w_v (I - d_v d_v^T) c_v``), solved for
+all points of a batch in one numpy call.  The weights ``w_v = (f_v / z_v)^2`` (``z_v`` the point's
+depth in view v) are refined once so the solution minimises (to first order) the squared
+reprojection error in pixels instead of the squared distance to the rays.
+
+Residuals are in pixels of the *undistorted* (ideal pinhole) image of each camera: the distance
+between ``K [x/z, y/z, 1]`` of the point and the undistorted observation.  For the small lens
+distortion of the studio rigs this differs from the error in the raw image by well under 1 %.
+
+A view whose residual exceeds ``max_reprojection_px`` (or that sees the point behind itself) is
+rejected: of all used views, the one whose removal leaves the smallest worst residual is dropped
+(leave-one-out, so one wild view cannot make an honest one look worst) and the point is solved again,
+while at least ``min_views`` views remain.  A point that is still inconsistent with only two views
+left, or that fewer than two views saw, is missing (NaN): never guessed.
+
+Shapes: ``M`` points, ``V`` cameras (in the order the Triangulator was built with).  NaN = not seen.
+"""
+from __future__ import annotations
+
+import dataclasses
+import logging
+from typing import Sequence
+
+import cv2
+import numpy as np
+
+from kagami.runtime.cameras import Camera
+
+log = logging.getLogger(__name__)
+
+
+@dataclasses.dataclass
+class Triangulation:
+    """The result of :meth:`Triangulator.solve` for M points over V views.
+
+    Attributes:
+        points: (M, 3) world points, metres; NaN where missing.
+        residual_px: (M,) RMS reprojection error over the used views, pixels; NaN where missing.
+        view_residual_px: (M, V) reprojection error of each view at the final point (also for the
+            rejected views, so a caller can see how wrong they were); NaN where not seen or missing.
+        used: (M, V) bool, the views the point was made from (all False where missing).
+        rejected: (M, V) bool, views that saw the point but were rejected as disagreeing.
+        confidence: (M,) 0..1; 0 where missing.
+    """
+
+    points: np.ndarray
+    residual_px: np.ndarray
+    view_residual_px: np.ndarray
+    used: np.ndarray
+    rejected: np.ndarray
+    confidence: np.ndarray
+
+    @property
+    def present(self) -> np.ndarray:
+        """(M,) bool: the point was triangulated."""
+        return np.isfinite(self.points).all(axis=1)
+
+
+def closest_point(origins: np.ndarray, dirs: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Least-squares point closest to rays, batched.
+
+    Args:
+        origins: (V, 3) ray origins (one per view, e.g. the camera centres), metres.
+        dirs: (M, V, 3) unit ray directions (finite everywhere; rays of weight 0 are ignored).
+        weights: (M, V) non-negative weights; 0 = ray not used.
+    Returns:
+        (M, 3) points; NaN where fewer than two rays have weight or the rays are (nearly) parallel.
+    """
+    wd = weights[..., None] * dirs                                  # (M, V, 3)
+    wsum = weights.sum(axis=1)                                      # (M,)
+    A = np.einsum("mvi,mvj->mij", -wd, dirs)
+    A += (wsum * (1 + 1e-12))[:, None, None] * _EYE
+    dc = (dirs * origins).sum(axis=-1)                              # (M, V)
+    b = weights @ origins - np.einsum("mvi,mv->mi", wd, dc)
+    enough = np.count_nonzero(weights, axis=1) >= 2
+    A[~enough] = _EYE
+    out = np.linalg.solve(A, b[..., None])[..., 0]
+    # parallel rays: the normal matrix is rank 2 -> the regularised solve runs far off
+    cond_ok = np.linalg.det(A) > 1e-9 * np.maximum(wsum, 1e-300) ** 3
+    out[~(enough & cond_ok)] = np.nan
+    return out
+
+
+_EYE = np.eye(3)
+
+
+class Triangulator:
+    """Triangulates observations from a fixed list of calibrated cameras.
+
+    Args:
+        cameras: the V cameras, in the column order of every pixel array given to :meth:`solve`.
+        max_reprojection_px: a view whose residual exceeds this is rejected (pixels).
+        min_views: fewest agreeing views a point needs (>= 2).
+        refine: re-weight the rays once by (f / depth)^2 (pixel-error least squares).
+    """
+
+    def __init__(self, cameras: Sequence[Camera], max_reprojection_px: float = 6.0,
+                 min_views: int = 2, refine: bool = True):
+        if min_views < 2:
+            raise ValueError("min_views must be at least 2: one ray does not fix a point")
+        self.cameras = list(cameras)
+        self.names = [c.name for c in self.cameras]
+        self.max_reprojection_px = float(max_reprojection_px)
+        self.min_views = int(min_views)
+        self.refine = bool(refine)
+        self.R = np.stack([c.R for c in self.cameras])            # (V, 3, 3)
+        self.t = np.stack([c.t for c in self.cameras])            # (V, 3)
+        self.centers = np.stack([c.center for c in self.cameras])  # (V, 3)
+        self.focal = np.stack([[c.K[0, 0], c.K[1, 1]] for c in self.cameras])  # (V, 2)
+        self._f2 = self.focal.mean(axis=1) ** 2                   # (V,) for the pixel weights
+
+    @property
+    def n_views(self) -> int:
+        return len(self.cameras)
+
+    # --- pieces ------------------------------------------------------------------------------
+    def normalise(self, pixels: np.ndarray) -> np.ndarray:
+        """(M, V, 2) distorted pixels -> (M, V, 2) undistorted normalised coordinates, NaN kept."""
+        out = np.empty_like(pixels)
+        for v, cam in enumerate(self.cameras):
+            out[:, v] = cv2.undistortPoints(pixels[:, v, None], cam.K, cam.dist)[:, 0]
+        return out
+
+    def directions(self, norm: np.ndarray) -> np.ndarray:
+        """(M, V, 2) normalised coordinates (finite) -> (M, V, 3) unit world ray directions."""
+        d_cam = np.concatenate([norm, np.ones(norm.shape[:-1] + (1,))], axis=-1)
+        d = np.einsum("vji,mvj->mvi", self.R, d_cam)  # R^T d_cam per view
+        return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+    def camera_coords(self, points: np.ndarray) -> np.ndarray:
+        """(..., 3) world points -> (..., V, 3) coordinates in each camera's frame."""
+        return np.einsum("vij,...j->...vi", self.R, points) + self.t
+
+    def reprojection(self, points: np.ndarray, norm: np.ndarray) -> np.ndarray:
+        """Pixel residual of each point in each view.
+
+        Args:
+            points: (M, 3) or (M, K, 3) world points (K candidates per observation row), finite.
+            norm: (M, V, 2) undistorted normalised observations (NaN = unseen).
+        Returns:
+            (M, V) or (M, K, V) residuals in pixels: inf where the point is behind the camera,
+            NaN where the view did not see it.
+        """
+        xc = self.camera_coords(points)
+        depth = xc[..., 2]
+        front = depth > 1e-6
+        proj = xc[..., :2] / np.where(front, depth, 1.0)[..., None]
+        if points.ndim == 3:
+            norm = norm[:, None]
+        err = np.sqrt((((proj - norm) * self.focal) ** 2).sum(axis=-1))
+        return np.where(front | np.isnan(err), err, np.inf)
+
+    def _solve_used(self, dirs: np.ndarray, used: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Points from the used rays, then (refine) re-weighted by (f / depth)^2; and the weights."""
+        w = used.astype(np.float64)
+        points = closest_point(self.centers, dirs, w)
+        if self.refine:
+            depth = self.camera_coords(np.where(np.isfinite(points), points, 0.0))[..., 2]
+            w = np.where(used & (depth > 1e-6), self._f2 / np.maximum(depth, 1e-6) ** 2, 0.0)
+            refined = closest_point(self.centers, dirs, w)
+            points = np.where(np.isfinite(refined), refined, points)
+        return points, w
+
+    def _leave_one_out(self, dirs: np.ndarray, norm: np.ndarray, used: np.ndarray,
+                       w: np.ndarray) -> np.ndarray:
+        """(M,) index of the used view whose removal leaves the smallest worst residual."""
+        m, v = used.shape
+        drop = np.broadcast_to(np.eye(v, dtype=bool), (m, v, v))          # (M, drop, view)
+        w_loo = np.where(drop, 0.0, w[:, None, :]).reshape(m * v, v)
+        dirs_loo = np.broadcast_to(dirs[:, None], (m, v, v, 3)).reshape(m * v, v, 3)
+        cand = closest_point(self.centers, dirs_loo, w_loo).reshape(m, v, 3)
+        ok = np.isfinite(cand).all(axis=2)
+        res = self.reprojection(np.where(ok[..., None], cand, 0.0), norm)  # (M, drop, view)
+        keep = used[:, None, :] & ~drop
+        worst = np.where(keep, np.where(np.isnan(res), np.inf, res), -np.inf).max(axis=2)
+        worst = np.where(used & ok, worst, np.inf)
+        return np.argmin(worst, axis=1)
+
+    # --- the whole solve -------------------------------------------------------------------------
+    def solve(self, pixels: np.ndarray, confidence: np.ndarray | None = None,
+              reject: bool = True) -> Triangulation:
+        """Triangulate M points seen (or not: NaN) by the V cameras.
+
+        Args:
+            pixels: (M, V, 2) distorted pixel observations; NaN rows = not seen by that view.
+            confidence: (M, V) 0..1 confidence of each observation (e.g. the blob's); default 1.
+            reject: run the rejection loop (False: use every view that saw the point).
+        Returns:
+            a :class:`Triangulation`.
+        """
+        pixels = np.asarray(pixels, dtype=np.float64)
+        if pixels.ndim != 3 or pixels.shape[1:] != (self.n_views, 2):
+            raise ValueError(f"pixels must have shape (M, {self.n_views}, 2), got {pixels.shape}")
+        norm = self.normalise(pixels)
+        seen = ~np.isnan(norm).any(axis=-1)
+        dirs = self.directions(np.where(seen[..., None], norm, 0.0))
+        used = seen.copy()
+        thr = self.max_reprojection_px
+        points, w = self._solve_used(dirs, used)
+        finite = np.isfinite(points).all(axis=1)
+        res = self.reprojection(np.where(finite[:, None], points, 0.0), norm)
+        for _ in range(self.n_views if reject else 0):
+            worst = np.where(used, np.where(np.isnan(res), np.inf, res), -np.inf).max(axis=1)
+            n_used = used.sum(axis=1)
+            bad = (worst > thr) & (n_used >= 2)
+            if not bad.any():
+                break
+            can_drop = bad & (n_used > self.min_views)
+            used[bad & ~can_drop] = False  # the last two views disagree: neither is believed
+            rows = np.flatnonzero(can_drop)
+            if len(rows):
+                pick = self._leave_one_out(dirs[rows], norm[rows], used[rows], w[rows])
+                used[rows, pick] = False
+            sub = np.flatnonzero(bad)
+            p_sub, w[sub] = self._solve_used(dirs[sub], used[sub])
+            points[sub] = p_sub
+            ok = np.isfinite(p_sub).all(axis=1)
+            res[sub] = self.reprojection(np.where(ok[:, None], p_sub, 0.0), norm[sub])
+        return self._result(points, res, seen, used, confidence)
+
+    def _result(self, points, res, seen, used, confidence) -> Triangulation:
+        n_used = used.sum(axis=1)
+        present = (n_used >= self.min_views) & np.isfinite(points).all(axis=1)
+        points = np.where(present[:, None], points, np.nan)
+        used = used & present[:, None]
+        res = np.where(present[:, None] & seen, res, np.nan)
+        n = np.maximum(n_used, 1)
+        rms = np.sqrt((np.where(used, res, 0.0) ** 2).sum(axis=1) / n)
+        rms = np.where(present, rms, np.nan)
+        if confidence is None:
+            mean_conf = 1.0
+        else:
+            conf_in = np.clip(np.where(np.isnan(confidence), 0.0, confidence), 0.0, 1.0)
+            mean_conf = np.where(used, conf_in, 0.0).sum(axis=1) / n
+        sigma = self.max_reprojection_px / 2.0
+        conf = mean_conf * np.exp(-0.5 * (np.where(present, rms, 0.0) / sigma) ** 2) \
+            * (1 - 0.25 ** (n_used - 1.0))
+        conf = np.where(present, np.clip(conf, 0.0, 1.0), 0.0)
+        rejected = seen & ~used & (seen.sum(axis=1) >= 2)[:, None]
+        return Triangulation(points=points, residual_px=rms, view_residual_px=res, used=used,
+                             rejected=rejected, confidence=conf)
