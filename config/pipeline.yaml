@@ -1,0 +1,80 @@
+# The process graph of kagami (DESIGN §2), described once. The launcher (`kagami up`), the tools
+# (`tap`, `status`, `graph`) and the compose file all follow this file.
+#
+# Each service: the module whose `run(node, ctx)` it runs, the host it runs on, its outputs (topic
+# families, each bound on its own port by exactly one publisher), its inputs (topic families it
+# subscribes to; `latest` keeps the newest per topic and counts drops, `queue` keeps them all) and
+# its options (checked against the module's OPTIONS: an unknown key is refused).
+#
+# Per-camera families publish `<family>/<camera>` (e.g. frames/cam0). A service with
+# `replicas: per_camera` runs one process per camera; replica k binds port + 100*k.
+# Environment overrides (compose, several hosts):
+#   KAGAMI_HOST_<SERVICE>   host other services connect to (e.g. KAGAMI_HOST_BLOB_TRACKER=gpu-box)
+#   KAGAMI_BIND_HOST        interface services bind on (0.0.0.0 in containers)
+#   KAGAMI_ENDPOINT_<FAMILY> comma-separated endpoints to connect to for a topic family
+cameras: config/cameras/studio.yaml
+bind_host: 127.0.0.1
+heartbeat_s: 1.0
+
+services:
+  capture:
+    module: kagami.capture.service
+    host: 127.0.0.1
+    status_port: 5690
+    outputs:
+      frames: {port: 5600, per_camera: true, hwm: 8}
+      truth: {port: 5601}
+    options: {source: synthetic, scenario: tea}
+
+  blob-tracker:
+    module: kagami.blob_tracker.service
+    host: 127.0.0.1
+    replicas: single
+    status_port: 5691
+    inputs:
+      frames: {policy: latest}
+    outputs:
+      blobs: {port: 5610, per_camera: true}
+      markers: {port: 5611, per_camera: true}
+
+  triangulator:
+    module: kagami.triangulator.service
+    host: 127.0.0.1
+    status_port: 5692
+    inputs:
+      blobs: {policy: queue}
+      markers: {policy: queue}
+    outputs:
+      effectors: {port: 5620}
+
+  affordance-engine:
+    module: kagami.affordance_engine.service
+    host: 127.0.0.1
+    status_port: 5693
+    inputs:
+      effectors: {policy: latest}
+    outputs:
+      targets: {port: 5630}
+      scene: {port: 5631}
+      events: {port: 5632}
+
+  pose-synthesiser:
+    module: kagami.pose_synthesiser.service
+    host: 127.0.0.1
+    status_port: 5694
+    inputs:
+      targets: {policy: latest}
+      effectors: {policy: latest}
+    outputs:
+      skeleton: {port: 5640}
+
+  renderer:
+    module: kagami.renderer.service
+    host: 127.0.0.1
+    status_port: 5695
+    inputs:
+      skeleton: {policy: latest}
+      scene: {policy: latest}
+      frames: {policy: latest}
+      blobs: {policy: latest}
+    outputs: {}

@@ -1,0 +1,256 @@
+"""``kagami up``: every service of the graph as its own supervised OS process.
+
+A crashed service (killed, or exited non-zero other than 2) is restarted with capped exponential
+backoff and its restart counted; exit code 2 means a KagamiError that a restart cannot fix (bad
+config, missing camera file) and stops the pipeline with that error.  A source that finishes (a
+video folder at its end) ends the pipeline with exit code 0.  SIGINT/SIGTERM stop everything within
+5 s: SIGTERM to every child, then SIGKILL to what is left; children also get SIGTERM from the kernel
+if this process dies (PR_SET_PDEATHSIG), so no orphan survives.
+"""
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+import json
+import logging
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from kagami.runtime.bus import Subscriber
+from kagami.runtime.config import Graph, Instance
+from kagami.runtime.context import resolve_options
+from kagami.runtime.errors import MessageError
+from kagami.runtime.messages import decode
+from kagami.runtime.service_main import load_service_module, resolve_rig
+
+from .table import render_table
+
+log = logging.getLogger("kagami.up")
+
+BACKOFF_START_S = 0.2
+BACKOFF_MAX_S = 5.0
+STABLE_AFTER_S = 10.0
+TERM_GRACE_S = 3.0
+FATAL_EXIT = 2
+
+
+def _die_with_parent() -> None:  # runs in the child between fork and exec
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
+@dataclasses.dataclass
+class Child:
+    instance: Instance
+    argv: list
+    proc: subprocess.Popen | None = None
+    restarts: int = 0
+    backoff_s: float = BACKOFF_START_S
+    next_start: float = 0.0
+    started_at: float = 0.0
+    state: str = "starting"
+    exit_code: int | None = None
+    log_path: Path | None = None
+
+    @property
+    def name(self) -> str:
+        return self.instance.name
+
+    @property
+    def is_source(self) -> bool:
+        return not self.instance.service.inputs
+
+
+class Supervisor:
+    """Start, watch, restart and stop the processes of a pipeline."""
+
+    def __init__(self, graph: Graph, services: list[str], cameras_path: str | None = None,
+                 overrides: dict[str, dict] | None = None, duration_s: float | None = None,
+                 table: bool | None = None, log_dir: Path | None = None, pipeline_path: str | None = None):
+        self.graph = graph
+        self.overrides = overrides or {}
+        self.duration_s = duration_s
+        self.table = sys.stdout.isatty() if table is None else table
+        self.log_dir = log_dir
+        rig, rig_path = resolve_rig(graph, cameras_path)
+        graph.check_for_cameras(rig.names)
+        self.cameras = rig.names
+        self.rig_path = rig_path
+        self.services = services
+        self.children: list[Child] = []
+        for name in services:
+            spec = graph.service(name)
+            module = load_service_module(spec.module)  # fail fast on a missing module...
+            resolve_options(name, module.OPTIONS, spec.options, self.overrides.get(name, {}))  # ...or a bad key
+            for inst in graph.instances(spec, rig.names):
+                argv = [sys.executable, "-m", "kagami.runtime.service_main", name,
+                        "--replica", str(inst.index), "--cameras", str(rig_path),
+                        "--running", ",".join(services)]
+                if pipeline_path:
+                    argv += ["--pipeline", str(pipeline_path)]
+                if self.overrides.get(name):
+                    argv += ["--options", json.dumps(self.overrides[name])]
+                self.children.append(Child(inst, argv))
+        self._stop_requested = False
+        self.heartbeats: dict[str, dict] = {}
+        self.heartbeat_at: dict[str, float] = {}
+        self.exit_code = 0
+        self.reason = ""
+
+    # --- processes --------------------------------------------------------------------------
+    def _start(self, child: Child) -> None:
+        env = dict(os.environ, KAGAMI_RESTARTS=str(child.restarts))
+        stderr = None
+        if self.log_dir is not None:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+            child.log_path = self.log_dir / f"{child.name}.log"
+            stderr = open(child.log_path, "ab")
+        child.proc = subprocess.Popen(child.argv, env=env, stdin=subprocess.DEVNULL, stdout=stderr,
+                                      stderr=stderr, start_new_session=True, preexec_fn=_die_with_parent)
+        if stderr is not None:
+            stderr.close()
+        child.started_at = time.monotonic()
+        child.state = "running"
+        child.exit_code = None
+        log.info("started %s (pid %d)%s", child.name, child.proc.pid,
+                 f", restart {child.restarts}" if child.restarts else "")
+
+    def _tail(self, child: Child, n: int = 5) -> str:
+        if child.log_path and child.log_path.exists():
+            return "\n".join(child.log_path.read_text(errors="replace").splitlines()[-n:])
+        return ""
+
+    def _reap(self, child: Child) -> None:
+        code = child.proc.poll()
+        if code is None or child.state != "running":
+            return
+        child.exit_code = code
+        now = time.monotonic()
+        if code == 0:
+            child.state = "finished"
+            log.info("%s finished", child.name)
+            if child.is_source:
+                self._finish(0, f"{child.name} reached the end of its source")
+            return
+        if code == FATAL_EXIT:
+            child.state = "failed"
+            tail = self._tail(child)
+            self._finish(FATAL_EXIT, f"{child.name} stopped with an error it cannot recover from"
+                         + (f":\n{tail}" if tail else " (see its log above)"))
+            return
+        if now - child.started_at > STABLE_AFTER_S:
+            child.backoff_s = BACKOFF_START_S
+        child.state = "restarting"
+        child.next_start = now + child.backoff_s
+        log.warning("%s died (%s); restarting in %.1f s", child.name,
+                    f"signal {-code}" if code < 0 else f"exit {code}", child.backoff_s)
+        child.backoff_s = min(child.backoff_s * 2, BACKOFF_MAX_S)
+
+    def _finish(self, code: int, reason: str) -> None:
+        if not self._stop_requested:
+            self.exit_code, self.reason = code, reason
+            self._stop_requested = True
+
+    def stop_all(self) -> None:
+        """SIGTERM every child's process group, then SIGKILL what is left after the grace time."""
+        alive = [c for c in self.children if c.proc is not None and c.proc.poll() is None]
+        for c in alive:
+            try:
+                os.killpg(c.proc.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+        deadline = time.monotonic() + TERM_GRACE_S
+        for c in alive:
+            try:
+                c.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                log.warning("%s did not stop in %.0f s; killing it", c.name, TERM_GRACE_S)
+                try:
+                    os.killpg(c.proc.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                c.proc.wait(timeout=2)
+        for c in self.children:
+            if c.state in ("running", "restarting", "starting"):
+                c.state = "stopped"
+
+    # --- heartbeats -------------------------------------------------------------------------
+    def _read_heartbeats(self, sub: Subscriber) -> None:
+        while True:
+            frames = sub.recv_frames_nowait()
+            if frames is None:
+                return
+            try:
+                msg = decode(frames)
+            except MessageError:
+                continue
+            name = msg.body.get("instance", msg.topic.split("/", 1)[-1])
+            self.heartbeats[name] = msg.body
+            self.heartbeat_at[name] = time.monotonic()
+
+    def rows(self) -> list[dict]:
+        now = time.monotonic()
+        out = []
+        for c in self.children:
+            hb = self.heartbeats.get(c.name, {})
+            age = now - self.heartbeat_at.get(c.name, -1e9)
+            state = c.state
+            if state == "running" and age > 3 * self.graph.heartbeat_s:
+                state = "starting" if now - c.started_at < 5 else "stalled"
+            if state == "restarting":
+                state = f"restart in {max(0.0, c.next_start - now):.1f}s"
+            out.append({"service": c.name, "state": state, "pid": c.proc.pid if c.proc else None,
+                        "restarts": c.restarts, **{k: hb.get(k) for k in (
+                            "rate_in_hz", "rate_out_hz", "dropped", "malformed", "proc_ms_p50",
+                            "latency_ms_p50", "last_error")}})
+        return out
+
+    # --- main loop --------------------------------------------------------------------------
+    def run(self) -> int:
+        def on_signal(signum, _frame):
+            self._finish(0, f"stopped by {signal.Signals(signum).name}")
+
+        old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        sub = Subscriber(list(self.graph.status_endpoints(self.cameras, self.services).values()), ["status/"])
+        t0 = time.monotonic()
+        next_draw = 0.0
+        try:
+            for c in self.children:
+                self._start(c)
+            while not self._stop_requested:
+                now = time.monotonic()
+                for c in self.children:
+                    if c.state == "running":
+                        self._reap(c)
+                    elif c.state == "restarting" and now >= c.next_start and not self._stop_requested:
+                        c.restarts += 1
+                        self._start(c)
+                if sub.wait(0.1):
+                    self._read_heartbeats(sub)
+                if self.duration_s is not None and now - t0 >= self.duration_s:
+                    self._finish(0, f"--duration {self.duration_s:g} s reached")
+                if now >= next_draw:
+                    next_draw = now + (1.0 if self.table else 5.0)
+                    self._draw()
+        finally:
+            self.stop_all()
+            sub.close()
+            for s, h in old.items():
+                signal.signal(s, h)
+        self._draw(final=True)
+        (log.info if self.exit_code == 0 else log.error)("pipeline stopped: %s", self.reason)
+        return self.exit_code
+
+    def _draw(self, final: bool = False) -> None:
+        text = render_table(self.rows())
+        if self.table:
+            sys.stdout.write(("" if final else "\x1b[H\x1b[2J") + text + "\n")
+            sys.stdout.flush()
+        else:
+            log.info("status\n%s", text)

@@ -1,0 +1,170 @@
+"""The ``kagami`` command (DESIGN §6).
+
+    kagami up                      the whole pipeline on the synthetic studio
+    kagami up --source video:DIR   ... replaying a video folder in place of the cameras
+    kagami tap frames/cam0 --hz    look at a stream
+    kagami status | graph          every service's health | the graph and its endpoints
+    kagami bench bus|studio|tracker|triangulator|pose
+    kagami calibrate cameras|skin  kagami studio export
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from pathlib import Path
+
+import yaml
+
+from kagami.runtime.errors import KagamiError
+from kagami.runtime.logs import setup_logging
+
+log = logging.getLogger("kagami")
+
+# verb -> name -> "module:function" taking argv (the tool parses its own arguments)
+TOOLS = {
+    "bench": {
+        "bus": "kagami.runtime.bench:main",
+        "studio": "kagami.capture.bench:main",
+        "tracker": "kagami.blob_tracker.bench:main",
+        "triangulator": "kagami.triangulator.bench:main",
+        "pose": "kagami.pose_synthesiser.bench:main",
+    },
+    "calibrate": {
+        "cameras": "kagami.calibration.cli:main",
+        "skin": "kagami.blob_tracker.calibrate_skin:main",
+    },
+    "studio": {
+        "export": "kagami.capture.export:main",
+    },
+}
+
+# `kagami up` flags that set an option of the capture service
+CAPTURE_FLAGS = ("source", "scenario", "rate", "loop", "seed")
+
+
+def _call_tool(verb: str, name: str, argv: list[str]) -> int:
+    target = TOOLS[verb].get(name)
+    if target is None:
+        raise KagamiError(f"kagami {verb}: unknown {verb} {name!r}; choose from {', '.join(TOOLS[verb])}")
+    module_name, func = target.split(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        raise KagamiError(f"kagami {verb} {name}: {module_name} is not built in this installation ({exc})") from exc
+    return int(getattr(module, func)(argv) or 0)
+
+
+def _parse_set(items: list[str]) -> dict[str, dict]:
+    """``--set service.key=value`` (value read as YAML) -> {service: {key: value}}."""
+    out: dict[str, dict] = {}
+    for item in items:
+        if "=" not in item or "." not in item.split("=", 1)[0]:
+            raise KagamiError(f"--set {item!r}: expected SERVICE.KEY=VALUE, e.g. --set blob-tracker.markers=false")
+        lhs, value = item.split("=", 1)
+        service, key = lhs.split(".", 1)
+        out.setdefault(service, {})[key] = yaml.safe_load(value)
+    return out
+
+
+def _selected_services(graph, only: str | None, without: str | None) -> list[str]:
+    names = list(graph.services)
+    for flag, value in (("--only", only), ("--without", without)):
+        for n in (value or "").split(","):
+            if n and n not in names:
+                raise KagamiError(f"{flag}: no service {n!r}; services: {', '.join(names)}")
+    if only:
+        names = [n for n in names if n in only.split(",")]
+    if without:
+        names = [n for n in names if n not in without.split(",")]
+    built = [n for n in names if graph.service(n).built]
+    for n in names:
+        if n not in built:
+            log.warning("%s is not built yet (%s is missing): skipped", n, graph.service(n).module)
+    if not built:
+        raise KagamiError("nothing to run: every selected service is missing")
+    return built
+
+
+def cmd_up(args) -> int:
+    from kagami.launch.supervisor import Supervisor
+    from kagami.runtime.config import Graph
+
+    graph = Graph.load(args.pipeline)
+    overrides = _parse_set(args.set or [])
+    for flag in CAPTURE_FLAGS:
+        value = getattr(args, flag)
+        if value not in (None, False):
+            overrides.setdefault("capture", {})[flag] = value
+    if args.rate not in (None, "max"):
+        try:
+            overrides["capture"]["rate"] = float(args.rate)
+        except ValueError:
+            raise KagamiError(f"--rate {args.rate!r}: give frames per second (e.g. 15) or 'max'") from None
+    cameras = args.cameras
+    source = overrides.get("capture", {}).get("source", "")
+    if cameras is None and isinstance(source, str) and source.startswith("video:"):
+        cameras = str(Path(source[len("video:"):]) / "cameras.yaml")
+    services = _selected_services(graph, args.only, args.without)
+    sup = Supervisor(graph, services, cameras_path=cameras, overrides=overrides, duration_s=args.duration,
+                     table=None if not args.no_table else False,
+                     log_dir=Path(args.log_dir) if args.log_dir else None, pipeline_path=args.pipeline)
+    return sup.run()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="kagami", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--log-level", default=None, help="DEBUG, INFO (default), WARNING, ERROR")
+    sub = p.add_subparsers(dest="verb", required=True, metavar="VERB")
+
+    up = sub.add_parser("up", help="run the pipeline, every service a supervised process")
+    up.add_argument("--source", help="synthetic (default) | camera:0,1 | video:DIR")
+    up.add_argument("--scenario", help="tea | handshake | door | turntable (synthetic studio)")
+    up.add_argument("--rate", help="replay rate of a video folder: fps, or 'max'")
+    up.add_argument("--loop", action="store_true", help="loop a video folder instead of ending")
+    up.add_argument("--seed", type=int, help="seed of the synthetic studio")
+    up.add_argument("--cameras", help="cameras.yaml for every stage (default: the source's or pipeline.yaml's)")
+    up.add_argument("--duration", type=float, help="stop after this many seconds")
+    up.add_argument("--only", help="comma-separated services to run (the rest may be replaced)")
+    up.add_argument("--without", help="comma-separated services not to run")
+    up.add_argument("--set", action="append", metavar="SERVICE.KEY=VALUE", help="override a service option")
+    up.add_argument("--no-table", action="store_true", help="log status lines instead of a live table")
+    up.add_argument("--log-dir", help="write each service's log to DIR/<service>.log")
+    up.add_argument("--pipeline", help="pipeline.yaml (default: config/pipeline.yaml)")
+    up.set_defaults(func=cmd_up)
+
+    rs = sub.add_parser("run-service", help="run one service in this process (what `up` starts)", add_help=False)
+    rs.add_argument("rest", nargs=argparse.REMAINDER)
+    rs.set_defaults(func=lambda a: __import__("kagami.runtime.service_main", fromlist=["main"]).main(a.rest))
+
+    from . import inspect as inspect_cmds
+
+    inspect_cmds.add_parsers(sub)
+
+    for verb, names in TOOLS.items():
+        tp = sub.add_parser(verb, help=f"{verb}: {' | '.join(names)}", add_help=False)
+        tp.add_argument("name", nargs="?", help=" | ".join(names))
+        tp.add_argument("rest", nargs=argparse.REMAINDER)
+        tp.set_defaults(func=lambda a, verb=verb, names=names: (
+            _call_tool(verb, a.name, a.rest) if a.name and a.name not in ("-h", "--help")
+            else (print(f"usage: kagami {verb} {{{','.join(names)}}} [--help]"), 0)[1]))
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    setup_logging(args.log_level)
+    try:
+        return int(args.func(args) or 0)
+    except KagamiError as exc:
+        log.error("%s", exc)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

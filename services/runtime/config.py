@@ -1,0 +1,215 @@
+"""The process graph (``config/pipeline.yaml``) and the endpoints derived from it.
+
+Nothing else writes an address: a service's sockets, the launcher, ``tap``, ``status`` and the
+compose file all ask a :class:`Graph`.  Ports come from the file (topic family -> port), hosts from
+the file or the environment (``KAGAMI_HOST_<SERVICE>``, ``KAGAMI_BIND_HOST``,
+``KAGAMI_ENDPOINT_<FAMILY>``), so the same graph runs on one machine, under compose, or spread.
+"""
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import os
+from pathlib import Path
+
+import yaml
+
+from .errors import ConfigError
+from .paths import project_root
+from .schemas import validate_document
+
+REPLICA_PORT_STRIDE = 100
+STATUS_FAMILY = "status"
+
+
+def _env_key(name: str) -> str:
+    return name.upper().replace("-", "_").replace("/", "_")
+
+
+@dataclasses.dataclass(frozen=True)
+class OutputSpec:
+    family: str
+    port: int
+    per_camera: bool = False
+    hwm: int = 100
+
+
+@dataclasses.dataclass(frozen=True)
+class InputSpec:
+    family: str
+    policy: str = "latest"  # latest | queue
+
+
+@dataclasses.dataclass(frozen=True)
+class ServiceSpec:
+    name: str
+    module: str
+    host: str
+    status_port: int
+    outputs: dict
+    inputs: dict
+    options: dict
+    replicas: str = "single"  # single | per_camera
+
+    @property
+    def built(self) -> bool:
+        """True when the service's module exists in this installation."""
+        try:
+            return importlib.util.find_spec(self.module) is not None
+        except ModuleNotFoundError:
+            return False
+
+
+@dataclasses.dataclass(frozen=True)
+class Instance:
+    """One process of a service: replica ``index`` (and its camera, for per-camera services)."""
+
+    service: ServiceSpec
+    index: int = 0
+    camera: str | None = None
+
+    @property
+    def name(self) -> str:
+        return self.service.name if self.camera is None else f"{self.service.name}.{self.camera}"
+
+
+class Graph:
+    """The services, their topic families and endpoints, as ``config/pipeline.yaml`` describes."""
+
+    def __init__(self, doc: dict, source: str = "<memory>", root: Path | None = None):
+        validate_document("pipeline", doc, where=source, error=ConfigError)
+        self.source = source
+        self.root = root or project_root()
+        self.doc = doc
+        self.heartbeat_s = float(doc.get("heartbeat_s", 1.0))
+        self.default_cameras = doc.get("cameras")
+        self.services: dict[str, ServiceSpec] = {}
+        for name, s in doc["services"].items():
+            self.services[name] = ServiceSpec(
+                name=name, module=s["module"], host=s.get("host", "127.0.0.1"),
+                status_port=int(s["status_port"]),
+                outputs={f: OutputSpec(f, int(o["port"]), bool(o.get("per_camera", False)),
+                                       int(o.get("hwm", 100)))
+                         for f, o in (s.get("outputs") or {}).items()},
+                inputs={f: InputSpec(f, (i or {}).get("policy", "latest"))
+                        for f, i in (s.get("inputs") or {}).items()},
+                options=dict(s.get("options") or {}),
+                replicas=s.get("replicas", "single"))
+        self._publisher_of: dict[str, ServiceSpec] = {}
+        for spec in self.services.values():
+            for family in spec.outputs:
+                if family in self._publisher_of:
+                    raise ConfigError(f"{source}: topic family {family!r} has two publishers "
+                                      f"({self._publisher_of[family].name} and {spec.name}); each topic has one")
+                self._publisher_of[family] = spec
+        for spec in self.services.values():
+            for family in spec.inputs:
+                if family not in self._publisher_of:
+                    raise ConfigError(f"{source}: service {spec.name!r} reads {family!r}, which no service publishes")
+        self._check_ports(n_cameras=1)
+
+    @classmethod
+    def load(cls, path: str | Path | None = None) -> "Graph":
+        root = project_root()
+        path = Path(path) if path else root / "config" / "pipeline.yaml"
+        if not path.is_file():
+            raise ConfigError(f"{path}: pipeline file not found")
+        try:
+            doc = yaml.safe_load(path.read_text())
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+        return cls(doc, source=str(path), root=root)
+
+    # --- lookups ----------------------------------------------------------------------------
+    def service(self, name: str) -> ServiceSpec:
+        try:
+            return self.services[name]
+        except KeyError:
+            raise ConfigError(f"no service {name!r} in {self.source}; services: {', '.join(self.services)}") from None
+
+    def publisher_of(self, family: str) -> ServiceSpec:
+        if family == STATUS_FAMILY:
+            raise ConfigError("status has one publisher per service; use status_endpoints()")
+        try:
+            return self._publisher_of[family]
+        except KeyError:
+            raise ConfigError(f"no service publishes topic family {family!r} in {self.source}; "
+                              f"families: {', '.join(sorted(self._publisher_of))}") from None
+
+    @property
+    def families(self) -> list[str]:
+        return list(self._publisher_of)
+
+    def instances(self, spec: ServiceSpec, cameras: list[str]) -> list[Instance]:
+        if spec.replicas == "per_camera":
+            return [Instance(spec, k, cam) for k, cam in enumerate(cameras)]
+        return [Instance(spec)]
+
+    def _check_ports(self, n_cameras: int) -> None:
+        seen: dict[int, str] = {}
+        for spec in self.services.values():
+            reps = n_cameras if spec.replicas == "per_camera" else 1
+            ports = [(spec.status_port, f"{spec.name} status")] + [
+                (o.port, f"{spec.name} {o.family}") for o in spec.outputs.values()]
+            for k in range(reps):
+                for port, what in ports:
+                    p = port + REPLICA_PORT_STRIDE * k
+                    if p in seen:
+                        raise ConfigError(f"{self.source}: port {p} is used by both {seen[p]} and {what}")
+                    seen[p] = what
+
+    def check_for_cameras(self, cameras: list[str]) -> None:
+        """Check that per-camera replicas for these cameras get distinct ports."""
+        self._check_ports(max(1, len(cameras)))
+
+    # --- endpoints --------------------------------------------------------------------------
+    def host_of(self, spec: ServiceSpec) -> str:
+        return os.environ.get(f"KAGAMI_HOST_{_env_key(spec.name)}", spec.host)
+
+    @staticmethod
+    def bind_host() -> str:
+        return os.environ.get("KAGAMI_BIND_HOST", "127.0.0.1")
+
+    def bind_endpoint(self, instance: Instance, family: str) -> str:
+        """Where ``instance`` binds its publisher of ``family`` (or ``status``)."""
+        spec = instance.service
+        port = spec.status_port if family == STATUS_FAMILY else spec.outputs[family].port
+        return f"tcp://{self.bind_host()}:{port + REPLICA_PORT_STRIDE * instance.index}"
+
+    def connect_endpoints(self, family: str, cameras: list[str]) -> list[str]:
+        """Every endpoint publishing ``family`` (one per replica of its publisher)."""
+        env = os.environ.get(f"KAGAMI_ENDPOINT_{_env_key(family)}")
+        if env:
+            return [e.strip() for e in env.split(",") if e.strip()]
+        spec = self.publisher_of(family)
+        host = self.host_of(spec)
+        port = spec.outputs[family].port
+        return [f"tcp://{host}:{port + REPLICA_PORT_STRIDE * inst.index}"
+                for inst in self.instances(spec, cameras)]
+
+    def status_endpoints(self, cameras: list[str], services: list[str] | None = None) -> dict[str, str]:
+        """Instance name -> its status endpoint, for every (or the named) service."""
+        out = {}
+        for spec in self.services.values():
+            if services is not None and spec.name not in services:
+                continue
+            host = self.host_of(spec)
+            for inst in self.instances(spec, cameras):
+                out[inst.name] = f"tcp://{host}:{spec.status_port + REPLICA_PORT_STRIDE * inst.index}"
+        return out
+
+    def sink_families(self, running: list[str]) -> list[str]:
+        """Families published by running services (not sources) that no running service reads."""
+        read = {f for name in running for f in self.service(name).inputs}
+        out = []
+        for name in running:
+            spec = self.service(name)
+            if not spec.inputs:
+                continue  # a source: its own outputs are not the end of the pipeline
+            out += [f for f in spec.outputs if f not in read]
+        return out
+
+    def resolve_path(self, path: str | Path) -> Path:
+        p = Path(path)
+        return p if p.is_absolute() else (self.root / p)
+

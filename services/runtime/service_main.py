@@ -1,0 +1,103 @@
+"""Run one service of the graph as this process: ``kagami run-service NAME``.
+
+Exit codes: 0 the service finished (a finite source ran out), 2 a KagamiError (bad config, bad
+source: restarting would not help), 1 anything else (the supervisor restarts it).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import logging
+import os
+import sys
+from pathlib import Path
+
+from .cameras import CameraRig
+from .config import Graph
+from .context import ServiceContext, resolve_options
+from .errors import ConfigError, KagamiError
+from .logs import setup_logging
+from .node import Node
+
+log = logging.getLogger("kagami.service")
+
+
+def load_service_module(module_name: str):
+    """The module of a service, checked for ``OPTIONS`` (dict) and ``run(node, ctx)``."""
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        raise ConfigError(f"service module {module_name!r} is not installed ({exc}); "
+                          "check `module:` in config/pipeline.yaml") from exc
+    if not callable(getattr(module, "run", None)) or not isinstance(getattr(module, "OPTIONS", None), dict):
+        raise ConfigError(f"{module_name} must define OPTIONS (a dict) and run(node, ctx)")
+    return module
+
+
+def resolve_rig(graph: Graph, cameras_path: str | None) -> tuple[CameraRig, Path]:
+    path = graph.resolve_path(cameras_path or graph.default_cameras)
+    return CameraRig.load(path), path
+
+
+def build(args) -> tuple[Node, ServiceContext, object]:
+    graph = Graph.load(args.pipeline)
+    spec = graph.service(args.service)
+    module = load_service_module(spec.module)
+    rig, rig_path = resolve_rig(graph, args.cameras)
+    graph.check_for_cameras(rig.names)
+    instances = graph.instances(spec, rig.names)
+    if not 0 <= args.replica < len(instances):
+        raise ConfigError(f"{spec.name} has {len(instances)} replica(s); --replica {args.replica} is out of range")
+    inst = instances[args.replica]
+    overrides = json.loads(args.options) if args.options else {}
+    options = resolve_options(spec.name, module.OPTIONS, spec.options, overrides)
+    running = args.running.split(",") if args.running else list(graph.services)
+    ctx = ServiceContext(service=spec.name, instance=inst.name, options=options, rig=rig,
+                         cameras_path=rig_path, camera=inst.camera,
+                         sink_families=graph.sink_families(running), running=running, graph=graph)
+    node = Node(
+        service=spec.name, instance=inst.name,
+        outputs={f: (graph.bind_endpoint(inst, f), o.hwm) for f, o in spec.outputs.items()},
+        inputs={f: (graph.connect_endpoints(f, rig.names), i.policy) for f, i in spec.inputs.items()},
+        status_endpoint=graph.bind_endpoint(inst, "status"),
+        heartbeat_s=graph.heartbeat_s, restarts=int(os.environ.get("KAGAMI_RESTARTS", "0")),
+        resolve=lambda family: graph.connect_endpoints(family, rig.names))
+    return node, ctx, module
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="kagami run-service", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("service", help="service name in config/pipeline.yaml")
+    p.add_argument("--replica", type=int, default=0, help="replica index of a per-camera service")
+    p.add_argument("--cameras", help="cameras.yaml for the whole pipeline (default: pipeline.yaml's)")
+    p.add_argument("--options", help="JSON object of option overrides")
+    p.add_argument("--running", help="comma-separated services running in this pipeline")
+    p.add_argument("--pipeline", help="pipeline.yaml (default: config/pipeline.yaml)")
+    p.add_argument("--log-level", default=os.environ.get("KAGAMI_LOG", "INFO"))
+    args = p.parse_args(argv)
+    setup_logging(args.log_level)
+    node = None
+    try:
+        node, ctx, module = build(args)
+        log.info("%s starting (pid %d)", ctx.instance, os.getpid())
+        module.run(node, ctx)
+        state = "finished" if node.running else "stopped"
+        log.info("%s %s", ctx.instance, state)
+        node.close(state)
+        return 0
+    except KagamiError as exc:
+        log.error("%s: %s", args.service, exc)
+        if node is not None:
+            node.status.last_error = str(exc)
+            node.close("failed")
+        return 2
+    except KeyboardInterrupt:
+        if node is not None:
+            node.close("stopped")
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

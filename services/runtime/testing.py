@@ -1,0 +1,91 @@
+"""Test a service's shell without sockets: feed it messages, record what it publishes.
+
+    node = FakeNode(inputs=[make_message("frames/cam0", "frame", {...}, seq=0)])
+    service.run(node, ServiceContext.for_test(options={...}, rig=rig))
+    assert node.published[0].topic == "blobs/cam0"
+
+Published messages are round-tripped through the real encoder and decoder, so a body that could
+not travel fails here as it would on the bus.
+"""
+from __future__ import annotations
+
+import time
+from typing import Iterable, Iterator
+
+from .messages import Message, decode, encode
+from .node import BaseNode
+
+
+def make_message(topic: str, schema: str, body: dict, seq: int = 0, stamp_ns: int | None = None,
+                 trace: list | None = None) -> Message:
+    """A message as a service would receive it (recv_ns set, trace with one capture hop)."""
+    stamp = time.time_ns() if stamp_ns is None else stamp_ns
+    return Message(topic=topic, schema=schema, version=1, seq=seq, stamp_ns=stamp,
+                   trace=trace if trace is not None else [["capture", stamp, stamp]], body=body,
+                   recv_ns=time.time_ns())
+
+
+class _FakeFlow:
+    def __init__(self, node: "FakeNode"):
+        self._node = node
+
+    def done_seq(self) -> int:
+        return self._node.flow_done_seq()
+
+    def close(self) -> None:
+        pass
+
+
+class FakeNode(BaseNode):
+    """A node with no sockets.
+
+    Args:
+        inputs: messages ``messages()`` yields, in order (None items are yielded as timeouts).
+        max_ticks: how many ``sleep_until`` calls a source gets before ``running`` turns False.
+        roundtrip: pass every published message through encode/decode (default True).
+    """
+
+    def __init__(self, inputs: Iterable[Message | None] = (), service: str = "test",
+                 max_ticks: int | None = None, roundtrip: bool = True):
+        super().__init__(service)
+        self._inputs = list(inputs)
+        self.published: list[Message] = []
+        self.max_ticks = max_ticks
+        self.ticks = 0
+        self.roundtrip = roundtrip
+
+    def feed(self, *messages: Message | None) -> None:
+        self._inputs.extend(messages)
+
+    def _emit(self, msg: Message) -> None:
+        if self.roundtrip:
+            msg = decode([bytes(memoryview(f)) for f in encode(msg)])
+        self.published.append(msg)
+
+    def messages(self, timeout_s: float | None = None) -> Iterator[Message | None]:
+        while self.running and self._inputs:
+            msg = self._inputs.pop(0)
+            if msg is None and timeout_s is None:
+                continue
+            if msg is not None:
+                self.status.on_receive(msg.topic, msg.stamp_ns, msg.recv_ns or time.time_ns())
+            yield msg
+
+    def sleep_until(self, deadline: float) -> bool:
+        self.ticks += 1
+        if self.max_ticks is not None and self.ticks >= self.max_ticks:
+            self.stop()
+        return self.running
+
+    def flow(self, families) -> _FakeFlow:
+        return _FakeFlow(self)
+
+    def flow_done_seq(self) -> int:
+        """Downstream is instantaneous in a test: everything published is done."""
+        return max((m.seq for m in self.published), default=-1)
+
+    def topics(self) -> list[str]:
+        return [m.topic for m in self.published]
+
+    def on(self, topic: str) -> list[Message]:
+        return [m for m in self.published if m.topic == topic]
