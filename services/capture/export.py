@@ -101,10 +101,11 @@ def export(scenario: str, out: Path, rig: CameraRig, n_frames: int | None = None
     ``n_frames`` / ``seconds`` bound the length (None: the whole scenario, which is also the
     maximum).  ``studio_factory`` replaces :class:`kagami.capture.studio.Studio` in tests.
     """
-    if studio_factory is None:
-        from kagami.capture.studio import Studio as studio_factory  # noqa: N813
     if fps <= 0:
         raise ConfigError(f"--fps {fps}: give a positive frame rate")
+    _prepare(out, rig, force)
+    if studio_factory is None:
+        from kagami.capture.studio import Studio as studio_factory  # noqa: N813
     studio = studio_factory(rig, scenario=scenario, seed=seed, fps=fps)
     total = int(studio.n_frames)
     if seconds is not None:
@@ -116,7 +117,6 @@ def export(scenario: str, out: Path, rig: CameraRig, n_frames: int | None = None
             log.warning("scenario %s has %d frames (%.1f s); exporting all of them", scenario, total,
                         total / fps)
         total = min(total, n_frames)
-    _prepare(out, rig, force)
     progress = _Progress(total)
     t0 = time.monotonic()
     with VideoFolderWriter(out, rig, fps=fps, codec=codec) as writer:
