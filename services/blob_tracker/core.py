@@ -1,0 +1,204 @@
+"""One camera's blob tracker: frame in, labelled blobs (and markers) out — no sockets.
+
+:class:`CameraTracker` glues the pieces: segment (skin x motion gate) -> assign labels -> update the
+background (frozen inside tracked blobs) -> seed / refresh the skin model from the face and the
+tracked blobs.  :func:`check_frame` is the gate every frame passes first.
+
+Start-up with ``skin_model: auto``: the permissive Cr-Cb rule finds candidates without the motion
+gate; once the face track has held for ``seed_after`` frames, the Cr-Cb ratio histogram is seeded
+from the face blob's pixels and the learned model takes over.  Then every ``refresh_every`` frames
+the histograms blend in pixels of the confidently tracked blobs (rate ``refresh_rate``).
+"""
+from __future__ import annotations
+
+import logging
+import time
+
+import cv2
+import numpy as np
+
+from .background import BackgroundModel
+from .errors import FrameError
+from .markers import MarkerDetector
+from .segment import Segmenter
+from .skin import SkinModel, permissive_mask
+from .tracker import LABELS, LabelTracker, face_prior, side_sign
+
+log = logging.getLogger(__name__)
+
+_K5 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
+
+DEFAULTS = {
+    "scale": 0.5,            # working resolution of the segmentation
+    "min_area_px": 120,      # smallest blob, full-res pixels
+    "max_candidates": 6,     # largest blobs considered per frame
+    "refine": True,          # full-res centroid refinement inside each blob's box
+    "bg_threshold": 22.0,    # background colour distance (grey levels)
+    "bg_rate": 0.02,         # background update rate per frame
+    "seed_after": 5,         # frames of a stable face before the skin model is seeded (auto)
+    "refresh_every": 15,     # frames between skin-model refreshes (0: never)
+    "refresh_rate": 0.05,    # blend rate of a refresh
+    "skin_threshold": 0.5,   # skin probability threshold of the learned model
+    "lost_after": 8,         # frames missing before a label is re-acquired from priors
+    "markers": True,         # detect ArUco markers in the same pass
+    "marker_every": 1,       # run marker detection every n-th frame (reuse the last result between)
+    "marker_dictionary": "DICT_4X4_50",
+}
+
+
+def check_frame(image, camera) -> np.ndarray:
+    """The frame as a contiguous (H, W, 3) uint8 array, or FrameError saying what is wrong.
+
+    Args:
+        image: the ``image`` of a ``frame`` message.
+        camera: the calibrated :class:`~kagami.runtime.cameras.Camera` it claims to come from.
+    """
+    if not isinstance(image, np.ndarray):
+        raise FrameError(f"{camera.name}: frame image is a {type(image).__name__}, not an array; "
+                         "send a uint8 (H, W, 3) BGR array")
+    if image.size == 0:
+        raise FrameError(f"{camera.name}: empty frame (shape {image.shape}); check the camera")
+    if image.dtype != np.uint8:
+        raise FrameError(f"{camera.name}: frame dtype is {image.dtype}, expected uint8 BGR")
+    if image.ndim != 3 or image.shape[2] != 3:
+        raise FrameError(f"{camera.name}: frame shape {image.shape} is not (H, W, 3) BGR")
+    w, h = camera.image_size
+    if image.shape[:2] != (h, w):
+        raise FrameError(f"{camera.name}: frame is {image.shape[1]}x{image.shape[0]} but the "
+                         f"calibration says {w}x{h}; recalibrate or fix the capture size")
+    return np.ascontiguousarray(image)
+
+
+class CameraTracker:
+    """Everything the blob tracker keeps about one camera.
+
+    Args:
+        camera: its calibration (image size, side of the person's left, face prior).
+        options: keys of :data:`DEFAULTS` (missing ones take the default).
+        skin: a loaded :class:`SkinModel` (copied per camera), or None to learn it (auto).
+    """
+
+    def __init__(self, camera, options: dict | None = None, skin: SkinModel | None = None):
+        o = dict(DEFAULTS)
+        o.update({k: v for k, v in (options or {}).items() if k in DEFAULTS})
+        self.o = o
+        self.camera = camera
+        if skin is not None:
+            skin = SkinModel(skin.skin, skin.scene, threshold=skin.threshold, smooth=skin.smooth)
+        self.skin = skin or SkinModel(threshold=float(o["skin_threshold"]))
+        self.auto = skin is None
+        self.seeding = "final" if skin is not None else "none"   # none | tentative | final
+        self._seeded_at = 0
+        self.background = BackgroundModel(float(o["bg_threshold"]), float(o["bg_rate"]))
+        self.segmenter = Segmenter(self.skin, self.background, float(o["scale"]), float(o["min_area_px"]),
+                                   int(o["max_candidates"]), bool(o["refine"]))
+        self.tracker = LabelTracker(camera.image_size, side_sign(camera), face_prior(camera),
+                                    lost_after=int(o["lost_after"]))
+        self.markers = MarkerDetector(o["marker_dictionary"], every=int(o["marker_every"])) \
+            if o["markers"] else None
+        self.keep: np.ndarray | None = None
+        self.frames = 0
+        self.timing_ms = {"segment": 0.0, "track": 0.0, "update": 0.0, "markers": 0.0}
+        self.last_seg = None
+
+    def step(self, image: np.ndarray) -> dict:
+        """Process one checked frame.
+
+        Returns:
+            {"blobs": label -> report or None, "missing": [labels], "candidates": int,
+             "markers": [{id, corners}] or None when markers are off}.
+        """
+        t0 = time.perf_counter()
+        gated = self.skin.seeded and self.background.ready
+        seg = self.segmenter.segment(image, keep=self.keep, gate=gated)
+        t1 = time.perf_counter()
+        blobs = self.tracker.step(seg, gated=gated)
+        t2 = time.perf_counter()
+        tracked = self._tracked_mask(seg)
+        self.keep = cv2.dilate(tracked, _K5, iterations=2) if tracked is not None else None
+        self.background.update(seg.small, frozen=self.keep)
+        self._learn_skin(seg, blobs)
+        t3 = time.perf_counter()
+        marks = self.markers.detect(image) if self.markers is not None else None
+        t4 = time.perf_counter()
+        for key, dt in zip(self.timing_ms, (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
+            self.timing_ms[key] = dt * 1e3
+        self.frames += 1
+        self.last_seg = seg
+        return {"blobs": blobs, "missing": [lab for lab in LABELS if blobs[lab] is None],
+                "candidates": len(seg.candidates), "markers": marks}
+
+    def _tracked_mask(self, seg) -> np.ndarray | None:
+        idx = sorted({seg.candidates[k].index for k in self.tracker.assigned if k >= 0})
+        if not idx:
+            return None
+        lut = np.zeros(max(idx) + 1, np.uint8)
+        lut[idx] = 255
+        lab = seg.labels
+        return np.where(lab <= max(idx), lut[np.minimum(lab, max(idx))], 0).astype(np.uint8)
+
+    def _learn_skin(self, seg, blobs) -> None:
+        if self.auto and self.seeding != "final":
+            self._auto_seed(seg, blobs)
+            return
+        every = int(self.o["refresh_every"])
+        if not self.skin.seeded or every <= 0 or self.frames % every:
+            return
+        self._refresh(seg, blobs)
+
+    def _auto_seed(self, seg, blobs) -> None:
+        """Start-up of ``skin_model: auto`` (see the module docstring)."""
+        face = self.tracker.tracks[0]
+        k_face = self.tracker.assigned[0]
+        single = k_face >= 0 and blobs["face"] is not None and not blobs["face"]["merged_with"]
+        if single and face.frames_tracked >= int(self.o["seed_after"]):
+            comp = (seg.labels == seg.candidates[k_face].index).astype(np.uint8) * 255
+            comp = cv2.erode(comp, _K5)
+            if np.count_nonzero(comp) >= 20:
+                scene = cv2.bitwise_not(self.keep) if self.keep is not None else None
+                self.skin.seed(seg.ycrcb, comp, scene)
+                self.seeding = "final"
+                log.info("%s: skin model seeded from the face blob at %s (frame %d)", self.camera.name,
+                         np.round(face.pos, 1).tolist(), self.frames)
+            return
+        if self.seeding == "tentative" and self.frames - self._seeded_at > 60:
+            self.skin.reset()
+            self.seeding = "none"
+            log.info("%s: no face found with the tentative skin model; back to the fixed rule",
+                     self.camera.name)
+        elif self.seeding == "none" and self.frames >= 2 and (self.frames - 2) % 30 == 0 \
+                and face.lost(self.tracker.lost_after):
+            self._seed_from_prior(seg)
+
+    def _seed_from_prior(self, seg) -> None:
+        """Tentative model from where the calibration says the face of a seated user is."""
+        prior = face_prior(self.camera)
+        if prior is None:
+            return
+        (u, v), area = prior
+        s = seg.scale
+        r = np.sqrt(area / np.pi) * s
+        centre = (int(round(u * s)), int(round(v * s)))
+        inner = np.zeros(seg.labels.shape, np.uint8)
+        cv2.ellipse(inner, centre, (max(2, int(0.5 * r)), max(2, int(0.6 * r))), 0, 0, 360, 255, -1)
+        outer = np.full(seg.labels.shape, 255, np.uint8)
+        cv2.ellipse(outer, centre, (int(2.0 * r), int(3.0 * r)), 0, 0, 360, 0, -1)
+        skinny = cv2.bitwise_and(permissive_mask(seg.ycrcb), inner)
+        if np.count_nonzero(skinny) < 0.5 * max(1, np.count_nonzero(inner)):
+            return
+        self.skin.seed(seg.ycrcb, skinny, outer)
+        self.seeding = "tentative"
+        self._seeded_at = self.frames
+        log.info("%s: tentative skin model from the calibrated face position %s", self.camera.name,
+                 np.round([u, v], 1).tolist())
+
+    def _refresh(self, seg, blobs) -> None:
+        good = [seg.candidates[k].index for t, k in enumerate(self.tracker.assigned)
+                if k >= 0 and blobs[LABELS[t]] is not None and blobs[LABELS[t]]["confidence"] >= 0.8]
+        if not good:
+            return
+        mask = np.isin(seg.labels, good).astype(np.uint8) * 255
+        mask = cv2.erode(mask, _K5)
+        scene = cv2.bitwise_not(cv2.dilate(mask, _K5, iterations=2))
+        rate = float(self.o["refresh_rate"])
+        self.skin.update(seg.ycrcb, mask, scene, rate_skin=rate, rate_scene=rate / 2)

@@ -1,0 +1,188 @@
+"""Skin segmentation of one frame: colour model x motion gate, morphology, connected components.
+
+Work happens at reduced resolution (``scale``, default 1/2: a quarter of the pixels), then each
+kept component is refined at full resolution inside its bounding box, so centroids keep full-res,
+sub-pixel precision.  Pixel convention: the centre of the top-left pixel is (0, 0); a half-res pixel
+i covers full-res pixels 2i and 2i+1, so its centre is full-res 2i + 0.5.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import cv2
+import numpy as np
+
+from .background import BackgroundModel
+from .skin import SkinModel
+
+_K3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
+_K5 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
+
+
+@dataclasses.dataclass
+class Candidate:
+    """One skin blob of a frame (full-resolution pixel units).
+
+    Attributes:
+        index: its component label in :attr:`Segmentation.labels`.
+        centroid: (2,) [u, v] sub-pixel centroid.
+        area: pixel count at full resolution.
+        bbox: (x, y, w, h) integer bounding box.
+        orientation_rad: major-axis angle from the image +u axis toward +v, in (-pi/2, pi/2].
+        elongation: major / minor axis length ratio (>= 1).
+        moving: fraction of its pixels that differ from the background (0..1).
+        skin: mean skin probability of its pixels (0..1).
+        border: it touches the image border.
+    """
+
+    index: int
+    centroid: np.ndarray
+    area: float
+    bbox: tuple[int, int, int, int]
+    orientation_rad: float
+    elongation: float
+    moving: float
+    skin: float
+    border: bool
+
+
+@dataclasses.dataclass
+class Segmentation:
+    """The result of one frame: candidates (largest first) and the reduced-resolution images.
+
+    Attributes:
+        candidates: kept blobs, largest first.
+        labels: (h, w) int32 component labels at reduced resolution (0 = none).
+        mask: (h, w) uint8 final skin mask at reduced resolution.
+        small: (h, w, 3) uint8 BGR image at reduced resolution.
+        ycrcb: (h, w, 3) uint8 YCrCb of ``small``.
+        scale: reduced / full resolution.
+    """
+
+    candidates: list[Candidate]
+    labels: np.ndarray
+    mask: np.ndarray
+    small: np.ndarray
+    ycrcb: np.ndarray
+    scale: float
+
+
+def moments_blob(mask: np.ndarray, offset=(0.0, 0.0), unit: float = 1.0):
+    """Centroid, area, orientation and elongation of a binary mask from its image moments.
+
+    Args:
+        mask: (h, w) uint8 mask (non-zero = in).
+        offset: (u, v) added to the centroid after scaling (ROI origin, pixel-centre shift).
+        unit: full-res pixels per mask pixel (2 for a half-res mask).
+    Returns:
+        (centroid (2,), area in full-res px, orientation_rad, elongation) or None if empty.
+    """
+    m = cv2.moments(mask, binaryImage=True)
+    if m["m00"] <= 0:
+        return None
+    cu, cv = m["m10"] / m["m00"], m["m01"] / m["m00"]
+    mu20, mu02, mu11 = m["mu20"] / m["m00"], m["mu02"] / m["m00"], m["mu11"] / m["m00"]
+    theta = 0.5 * math.atan2(2 * mu11, mu20 - mu02)
+    common = math.sqrt(max(0.0, 4 * mu11**2 + (mu20 - mu02) ** 2))
+    l1, l2 = (mu20 + mu02 + common) / 2, (mu20 + mu02 - common) / 2
+    elong = math.sqrt(l1 / l2) if l2 > 1e-9 else 10.0
+    centroid = np.array([cu * unit + offset[0], cv * unit + offset[1]])
+    return centroid, m["m00"] * unit * unit, theta, elong
+
+
+class Segmenter:
+    """Skin blobs of one camera's frames.
+
+    Args:
+        skin: the colour model (seeded or not; unseeded uses the permissive rule).
+        background: the motion model of this camera.
+        scale: working resolution, (0, 1]; 0.5 halves each side.
+        min_area_px: smallest blob kept, in full-res pixels.
+        max_candidates: at most this many blobs (the largest) are returned.
+        refine: recompute each blob's moments at full resolution inside its bbox.
+    """
+
+    def __init__(self, skin: SkinModel, background: BackgroundModel, scale: float = 0.5,
+                 min_area_px: float = 120.0, max_candidates: int = 6, refine: bool = True):
+        self.skin = skin
+        self.background = background
+        self.scale = float(scale)
+        self.min_area_px = float(min_area_px)
+        self.max_candidates = int(max_candidates)
+        self.refine = bool(refine)
+
+    def small(self, image: np.ndarray) -> np.ndarray:
+        if self.scale >= 1.0:
+            return image
+        h, w = image.shape[:2]
+        size = (max(1, round(w * self.scale)), max(1, round(h * self.scale)))
+        return cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+
+    def segment(self, image: np.ndarray, keep: np.ndarray | None = None, gate: bool = True) -> Segmentation:
+        """Segment one (H, W, 3) uint8 BGR frame.
+
+        Args:
+            image: the full-resolution frame.
+            keep: optional (h, w) uint8 mask at reduced resolution where skin is accepted even if
+                it does not move (the tracked blobs' last regions, dilated).
+            gate: apply the motion gate (False at start-up, to find a still face).
+        """
+        small = self.small(image)
+        ycc = cv2.cvtColor(small, cv2.COLOR_BGR2YCrCb)
+        skin = self.skin.mask(ycc)
+        fg = self.background.foreground(small)
+        if gate and self.background.ready:
+            allowed = fg if keep is None else cv2.bitwise_or(fg, keep)
+            mask = cv2.bitwise_and(skin, allowed)
+        else:
+            mask = skin
+        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _K3)
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _K5)
+        n, labels, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8, ltype=cv2.CV_32S)
+        unit = 1.0 / self.scale
+        shift = 0.5 * (unit - 1.0)             # half-res pixel centre -> full-res coordinates
+        areas = stats[1:, cv2.CC_STAT_AREA].astype(np.float64) * unit * unit
+        order = [i + 1 for i in np.argsort(-areas) if areas[i] >= self.min_area_px][: self.max_candidates]
+        cands = []
+        h, w = mask.shape
+        for k in order:
+            x, y, bw, bh = (int(v) for v in stats[k, :4])
+            roi_lab = labels[y:y + bh, x:x + bw]
+            comp = (roi_lab == k).astype(np.uint8)
+            n_px = float(comp.sum())
+            moving = float(np.count_nonzero(fg[y:y + bh, x:x + bw][comp > 0])) / n_px
+            prob = self.skin.probability(ycc[y:y + bh, x:x + bw]) if self.skin.seeded else None
+            skin_mean = float(prob[comp > 0].mean()) / 255.0 if prob is not None else 0.5
+            border = x == 0 or y == 0 or x + bw == w or y + bh == h
+            res = self._refine(image, comp, x, y, unit) if self.refine and unit > 1.0 else None
+            if res is None:
+                res = moments_blob(comp * 255, offset=(x * unit + shift, y * unit + shift), unit=unit)
+                fx, fy = int(x * unit), int(y * unit)
+                fbox = (fx, fy, int(bw * unit), int(bh * unit))
+            else:
+                res, fbox = res
+            cent, area, theta, elong = res
+            cands.append(Candidate(k, cent, area, fbox, theta, elong, moving, skin_mean, border))
+        return Segmentation(cands, labels, mask, small, ycc, self.scale)
+
+    def _refine(self, image, comp, x, y, unit):
+        """Full-res moments of the skin pixels inside the up-scaled component (None if empty)."""
+        H, W = image.shape[:2]
+        x0, y0 = int(x * unit), int(y * unit)
+        x1 = min(W, int((x + comp.shape[1]) * unit))
+        y1 = min(H, int((y + comp.shape[0]) * unit))
+        roi = image[y0:y1, x0:x1]
+        if roi.size == 0:
+            return None
+        up = cv2.resize(comp, (x1 - x0, y1 - y0), interpolation=cv2.INTER_NEAREST)
+        up = cv2.dilate(up, _K3)
+        sk = self.skin.mask(cv2.cvtColor(roi, cv2.COLOR_BGR2YCrCb))
+        full = cv2.bitwise_and(sk, sk, mask=up)
+        full = cv2.morphologyEx(full, cv2.MORPH_CLOSE, _K5)
+        full = cv2.bitwise_and(full, full, mask=up)
+        res = moments_blob(full, offset=(x0, y0), unit=1.0)
+        if res is None or res[1] < 0.3 * comp.sum() * unit * unit:
+            return None
+        bx, by, bw, bh = cv2.boundingRect(full)
+        return res, (x0 + bx, y0 + by, bw, bh)

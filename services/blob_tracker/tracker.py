@@ -1,0 +1,280 @@
+"""Labels and tracks: face, left hand, right hand, followed from frame to frame (paper §2.1).
+
+Each label has a track with a constant-velocity prediction.  Every frame one joint assignment of the
+three tracks to the frame's candidate blobs (or to "missing") is chosen by exhaustive search over all
+(K + 1)^3 possibilities (K <= 6 candidates: at most 343, scored at once with numpy).  Two tracks may
+share a blob: that is a **merge** (a hand in front of the face, hands touching); the shared blob's area
+must lie between the larger track's area and the sum of both.
+
+What a merge reports (chosen to keep the triangulation honest): each merged label gets the
+centroid of the blob's pixels inside a window of its own size around its prediction (a few
+mean-shift steps inside the merged blob), flagged ``merged_with`` and with a low confidence (0.5 for
+the largest member, 0.25 for the others), so the triangulator can weigh or reject it.  A label whose
+track finds nothing is reported missing (``None``) — never invented from a prediction alone.
+
+Lost labels are re-acquired with priors from the calibration: the face near where the rest pose
+projects and about the size it should have; a hand must move and lie on its own side of the face
+(the side is decided per camera by :func:`side_sign`, never hard-coded).
+"""
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+
+import numpy as np
+
+from .segment import Segmentation
+
+LABELS = ("face", "left_hand", "right_hand")
+FACE, LEFT, RIGHT = 0, 1, 2
+INF = 1e9
+
+
+def side_sign(camera) -> float:
+    """+1 if the person's own left appears at larger u (image right) in this camera, else -1.
+
+    Projects the world points (+0.2, 0, 1.0) (person's left) and (-0.2, 0, 1.0) (person's right);
+    the person faces -Y and their left is +X (docs/contracts.md).
+    """
+    px = camera.project(np.array([[0.2, 0.0, 1.0], [-0.2, 0.0, 1.0]]))
+    if not np.isfinite(px).all():
+        return 1.0
+    return 1.0 if px[0, 0] > px[1, 0] else -1.0
+
+
+def face_prior(camera, face_point=(0.0, -0.095, 1.21), radii=(0.08, 0.11)):
+    """Where and how big the face of a seated user in the rest pose appears in this camera.
+
+    Returns:
+        ((2,) pixel [u, v], expected area in px) or None if it does not project into the image.
+    """
+    p = np.asarray(face_point, float)[None]
+    uv = camera.project(p)[0]
+    if not np.isfinite(uv).all():
+        return None
+    depth = float(camera.world_to_camera(p)[0, 2])
+    f = float(camera.K[0, 0] + camera.K[1, 1]) / 2
+    area = math.pi * (f * radii[0] / depth) * (f * radii[1] / depth)
+    return uv, area
+
+
+@dataclasses.dataclass
+class Track:
+    """State of one label (full-res pixels; ``missing`` counts frames since last seen)."""
+
+    label: str
+    pos: np.ndarray | None = None
+    vel: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
+    area: float = 0.0
+    size: np.ndarray = dataclasses.field(default_factory=lambda: np.array([20.0, 20.0]))
+    missing: int = 10**6
+    track_id: int = -1
+    merged: bool = False
+    frames_tracked: int = 0
+
+    def lost(self, lost_after: int) -> bool:
+        return self.pos is None or self.missing > lost_after
+
+    def predict(self) -> np.ndarray:
+        return self.pos + self.vel
+
+
+def _combos(k: int) -> np.ndarray:
+    """(M, 3) every assignment of 3 tracks to candidates 0..k-1 or -1 (missing)."""
+    return np.array(list(itertools.product(range(-1, k), repeat=3)), dtype=np.int64).reshape(-1, 3)
+
+
+_COMBOS = {k: _combos(k) for k in range(0, 9)}
+
+
+class LabelTracker:
+    """Tracks of one camera.
+
+    Args:
+        image_size: (w, h) of the camera, pixels.
+        side: :func:`side_sign` of the camera.
+        prior: :func:`face_prior` of the camera (or None: the upper middle of the image).
+        lost_after: a label missing this many frames is re-acquired with priors only.
+        sigma_px: base prediction uncertainty, pixels.
+    """
+
+    def __init__(self, image_size, side: float = 1.0, prior=None, lost_after: int = 8,
+                 sigma_px: float = 10.0):
+        self.w, self.h = int(image_size[0]), int(image_size[1])
+        self.side = float(side)
+        if prior is None:
+            prior = (np.array([self.w / 2, self.h / 3]), 0.02 * self.w * self.h)
+        self.prior_uv, self.prior_area = np.asarray(prior[0], float), float(prior[1])
+        self.lost_after = int(lost_after)
+        self.sigma_px = float(sigma_px)
+        self.tracks = [Track(lab) for lab in LABELS]
+        self._next_id = 0
+        self.assigned: list[int] = [-1, -1, -1]   # candidate index per track this frame
+
+    # --- costs ----------------------------------------------------------------------------
+    def _acquire_cost(self, t: int, c: np.ndarray, a: np.ndarray, moving: np.ndarray,
+                      elong: np.ndarray, border: np.ndarray, gated: bool) -> np.ndarray:
+        """(K,) cost of (re)starting track t on each candidate, from priors only."""
+        face = self.tracks[FACE]
+        face_ok = not face.lost(self.lost_after)
+        if t == FACE:
+            ref = face.pos if face.pos is not None else self.prior_uv
+            ref_area = face.area if face.area > 0 else self.prior_area
+            d = np.linalg.norm(c - ref, axis=1) / (0.15 * self.w)
+            cost = d**2 + (np.log(a / ref_area) / 0.6) ** 2 + 0.5 * (elong - 1.3) ** 2
+            return cost + 2.0 * border
+        ref_u = face.pos[0] if face_ok else self.prior_uv[0]
+        want = 1.0 if t == LEFT else -1.0
+        s = self.side * want * (c[:, 0] - ref_u)           # > 0: on the label's own side
+        cost = np.where(s > 0, 0.0, 3.0 + np.minimum(-s, 200) / 40.0)
+        ref_area = (face.area if face_ok else self.prior_area) * 0.35
+        cost = cost + (np.log(a / ref_area) / 0.9) ** 2
+        if gated:
+            cost = cost + np.where(moving < 0.15, 6.0, 0.0)
+        if face_ok:   # a hand is not where the face is
+            cost = cost + np.where(np.linalg.norm(c - face.pos, axis=1) < 0.5 * np.sqrt(face.area), 4.0, 0.0)
+        me = self.tracks[t]
+        if me.pos is not None:   # re-entry: mildly prefer where it was last seen
+            cost = cost + 0.5 * (np.linalg.norm(c - me.pos, axis=1) / (0.3 * self.w)) ** 2
+        return cost
+
+    def _costs(self, seg: Segmentation, gated: bool):
+        cands = seg.candidates
+        k = len(cands)
+        c = np.array([x.centroid for x in cands]).reshape(k, 2)
+        a = np.array([x.area for x in cands], float)
+        moving = np.array([x.moving for x in cands], float)
+        elong = np.array([x.elongation for x in cands], float)
+        border = np.array([x.border for x in cands], float)
+        boxes = np.array([x.bbox for x in cands], float).reshape(k, 4)
+        single = np.full((3, k + 1), INF)
+        shared = np.full((3, k + 1), INF)
+        areas = np.zeros(3)
+        for t, tr in enumerate(self.tracks):
+            if tr.lost(self.lost_after):
+                single[t, 1:] = self._acquire_cost(t, c, a, moving, elong, border, gated)
+                single[t, 0] = shared[t, 0] = 4.0
+                continue
+            pred = tr.predict()
+            sig = self.sigma_px + 0.5 * float(np.linalg.norm(tr.vel)) + 6.0 * tr.missing
+            d2 = np.sum((c - pred) ** 2, axis=1) / sig**2
+            area_cost = (np.log(a / tr.area) / 0.45) ** 2
+            single[t, 1:] = np.where(d2 < 60, d2 + area_cost, INF)
+            # distance from the prediction to the blob's box (0 inside) for a shared blob
+            dx = np.maximum(0, np.maximum(boxes[:, 0] - pred[0], pred[0] - boxes[:, 0] - boxes[:, 2]))
+            dy = np.maximum(0, np.maximum(boxes[:, 1] - pred[1], pred[1] - boxes[:, 1] - boxes[:, 3]))
+            db2 = (dx**2 + dy**2) / sig**2
+            shared[t, 1:] = np.where(db2 < 30, db2 + 2.5, INF)
+            inside = 10 <= pred[0] <= self.w - 10 and 10 <= pred[1] <= self.h - 10
+            single[t, 0] = shared[t, 0] = 9.0 if inside else 1.0
+            areas[t] = tr.area
+        return single, shared, areas, a
+
+    def _choose(self, seg: Segmentation, gated: bool) -> np.ndarray:
+        """(3,) the best assignment: candidate index per track, -1 = missing."""
+        k = len(seg.candidates)
+        combos = _COMBOS[k]
+        single, shared, areas, a = self._costs(seg, gated)
+        col = combos + 1
+        same = (combos[:, :, None] == combos[:, None, :]) & (combos[:, :, None] >= 0)   # (M, 3, 3)
+        n_same = same.sum(axis=2)                                                          # (M, 3)
+        is_shared = n_same >= 2
+        rows = np.arange(3)[None, :]
+        per = np.where(is_shared, shared[rows, col], single[rows, col])
+        total = per.sum(axis=1)
+        if k and is_shared.any():
+            lo = np.max(np.where(same, areas[None, None, :], 0), axis=2)
+            hi = np.sum(np.where(same, areas[None, None, :], 0), axis=2) * 1.15
+            ak = np.where(combos >= 0, a[np.maximum(combos, 0)] if k else 1.0, 1.0)
+            lo, hi = np.maximum(lo, 1.0), np.maximum(hi, 1.0)
+            pen = np.where(ak < lo, (np.log(ak / lo) / 0.3) ** 2,
+                           np.where(ak > hi, (np.log(ak / hi) / 0.3) ** 2, 0.0))
+            total = total + np.sum(np.where(is_shared, pen / np.maximum(n_same, 1), 0.0), axis=1)
+        return combos[int(np.argmin(total))]
+
+    # --- the step -------------------------------------------------------------------------
+    def step(self, seg: Segmentation, gated: bool = True) -> dict:
+        """Assign this frame's candidates to the labels and update the tracks.
+
+        Args:
+            seg: the frame's segmentation (candidates in full-res pixels).
+            gated: the motion gate is active (static candidates cannot start a hand track).
+        Returns:
+            label -> report dict (centroid, area, bbox, orientation_rad, confidence, track_id,
+            merged_with) or None when the label is not seen.
+        """
+        choice = self._choose(seg, gated)
+        self.assigned = [int(x) for x in choice]
+        out = {}
+        for t, tr in enumerate(self.tracks):
+            k = int(choice[t])
+            if k < 0:
+                tr.missing += 1
+                tr.merged = False
+                tr.vel = tr.vel * 0.5
+                out[tr.label] = None
+                continue
+            cand = seg.candidates[k]
+            partners = [self.tracks[j].label for j in range(3) if j != t and choice[j] == k]
+            was_lost = tr.lost(self.lost_after)
+            if was_lost:
+                tr.track_id = self._next_id
+                self._next_id += 1
+                tr.vel = np.zeros(2)
+                tr.frames_tracked = 0
+            if not partners:
+                new = cand.centroid.astype(float)
+                if not was_lost:
+                    tr.vel = 0.5 * tr.vel + 0.5 * (new - tr.pos) if tr.missing == 0 and not tr.merged \
+                        else 0.5 * (new - tr.pos) / (tr.missing + 1)
+                tr.pos = new
+                tr.area = cand.area if was_lost else 0.7 * tr.area + 0.3 * cand.area
+                tr.size = np.array(cand.bbox[2:], float)
+                tr.merged = False
+                conf = (0.9 if not cand.border else 0.5) * (0.7 if was_lost else 1.0)
+                out[tr.label] = _report(new, cand.area, cand.bbox, cand.orientation_rad, conf, tr.track_id, [])
+            else:
+                est = _mean_shift(seg, cand.index, tr.predict(), tr.size)
+                tr.vel = 0.7 * tr.vel
+                tr.pos = est
+                tr.merged = True
+                biggest = all(tr.area >= self.tracks[LABELS.index(p)].area for p in partners)
+                conf = 0.5 if biggest else 0.25
+                w, h = tr.size
+                box = (int(round(est[0] - w / 2)), int(round(est[1] - h / 2)), int(w), int(h))
+                out[tr.label] = _report(est, tr.area, box, cand.orientation_rad, conf, tr.track_id, partners)
+            tr.missing = 0
+            tr.frames_tracked += 1
+        return out
+
+
+def _report(c, area, bbox, theta, conf, tid, merged_with) -> dict:
+    return {"centroid": [float(c[0]), float(c[1])], "area": float(area),
+            "bbox": [int(v) for v in bbox], "orientation_rad": float(theta),
+            "confidence": float(round(conf, 3)), "track_id": int(tid), "merged_with": list(merged_with)}
+
+
+def _mean_shift(seg: Segmentation, index: int, start: np.ndarray, size: np.ndarray, steps: int = 4) -> np.ndarray:
+    """Centroid of component ``index``'s pixels in a window of ``size`` (full-res w, h) moved from
+    ``start`` (full-res [u, v]) a few mean-shift steps; the start if the window holds none."""
+    unit = 1.0 / seg.scale
+    shift = 0.5 * (unit - 1.0)
+    p = (np.asarray(start, float) - shift) / unit
+    half = np.maximum(np.asarray(size, float) / unit / 2, 2.0)
+    lab = seg.labels
+    h, w = lab.shape
+    for _ in range(steps):
+        x0, x1 = int(max(0, p[0] - half[0])), int(min(w, p[0] + half[0] + 1))
+        y0, y1 = int(max(0, p[1] - half[1])), int(min(h, p[1] + half[1] + 1))
+        if x1 <= x0 or y1 <= y0:
+            break
+        ys, xs = np.nonzero(lab[y0:y1, x0:x1] == index)
+        if len(xs) == 0:
+            break
+        q = np.array([xs.mean() + x0, ys.mean() + y0])
+        if np.linalg.norm(q - p) < 0.25:
+            p = q
+            break
+        p = q
+    return p * unit + shift
