@@ -86,3 +86,22 @@ def test_main_exports_with_the_studio_rig(tmp_path, capsys, monkeypatch):
     assert VideoFolderSource(tmp_path / "o").n_frames == 4
     assert CameraRig.load(tmp_path / "o" / "cameras.yaml").names == rig.names
     assert (config_dir() / "cameras" / "studio.yaml").is_file()  # the default --cameras
+
+
+def test_studio_round_trip_both_cameras(tmp_path):
+    """The acceptance test: export 20 frames of the real studio, replay, compare."""
+    studio_mod = pytest.importorskip("kagami.capture.studio")
+    rig = CameraRig.load(config_dir() / "cameras" / "studio.yaml")
+    out = tmp_path / "tea"
+    assert main(["--scenario", "tea", "-o", str(out), "--frames", "20", "--seed", "3"]) == 0
+    src, ticks = replay(out)
+    assert src.n_frames == 20 and [t.index for t in ticks] == list(range(20))
+    studio = studio_mod.Studio(rig, scenario="tea", seed=3, fps=30.0)
+    errors = []
+    for t in ticks:
+        want = studio.frame(t.index)
+        assert t.truth == json.loads(json.dumps(want.truth))
+        assert sorted(t.images) == rig.names
+        for cam in rig.names:
+            errors.append(np.abs(t.images[cam].astype(np.int16) - want.images[cam]).mean())
+    assert max(errors) < 3.0, f"mp4v round trip: mean abs error up to {max(errors):.2f} grey levels"
