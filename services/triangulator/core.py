@@ -1,0 +1,127 @@
+"""From one joined group of views to the body of an ``effectors`` message (docs/contracts.md).
+
+:func:`parse_blobs` / :func:`~kagami.triangulator.panel.parse_markers` check each incoming body
+(raising :class:`MessageError` on what does not fit, so the shell counts it and carries on);
+:class:`EffectorsCore` triangulates face and hands from every camera of a group at once (one batched
+solve), estimates the marker panel and applies the optional One Euro smoothing.
+"""
+from __future__ import annotations
+
+import logging
+from typing import Mapping
+
+import numpy as np
+
+from kagami.runtime.cameras import CameraRig
+from kagami.runtime.errors import MessageError
+
+from .panel import PanelEstimator, PanelModel
+from .smoothing import OneEuroFilter
+from .triangulate import Triangulator
+
+log = logging.getLogger(__name__)
+
+PARTS = ("face", "left_hand", "right_hand")
+
+
+def parse_blobs(body: Mapping, rig: CameraRig) -> tuple[str, np.ndarray, np.ndarray]:
+    """Check a ``blobs/<cam>`` body.
+
+    Returns:
+        camera name, pixels (3, 2) (face, left_hand, right_hand; NaN = not seen), confidence (3,).
+    Raises:
+        MessageError: unknown camera, ``blobs`` not a map, a centroid that is not a finite [u, v].
+    """
+    if not isinstance(body, Mapping):
+        raise MessageError("blobs message body is not a map")
+    cam = body.get("camera")
+    if cam not in rig.names:
+        raise MessageError(f"blobs message for camera {cam!r}, which is not in the rig "
+                           f"({', '.join(rig.names)}); check the tracker's camera names against "
+                           f"{rig.source}")
+    blobs = body.get("blobs")
+    if not isinstance(blobs, Mapping):
+        raise MessageError(f"blobs/{cam}: 'blobs' must be a map {{face|left_hand|right_hand: null | "
+                           "{centroid, ...}}")
+    px = np.full((len(PARTS), 2), np.nan)
+    conf = np.zeros(len(PARTS))
+    for i, part in enumerate(PARTS):
+        blob = blobs.get(part)
+        if blob is None:
+            continue
+        try:
+            c = np.asarray(blob["centroid"], dtype=np.float64)
+            k = float(blob.get("confidence", 1.0))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise MessageError(f"blobs/{cam}: {part} has no usable centroid/confidence ({exc}); "
+                               "expected {centroid: [u, v], confidence: 0..1, ...}") from exc
+        if c.shape != (2,) or not np.isfinite(c).all():
+            raise MessageError(f"blobs/{cam}: {part} centroid {blob.get('centroid')!r:.60} is not a "
+                               "finite [u, v] pair")
+        px[i], conf[i] = c, k if np.isfinite(k) else 0.0
+    return cam, px, conf
+
+
+def _vec(a) -> list[float]:
+    return [float(v) for v in a]
+
+
+class EffectorsCore:
+    """Triangulation, panel pose and smoothing for the groups of one rig.
+
+    Args:
+        rig: the calibrated cameras.
+        max_reprojection_px: view rejection threshold (pixels).
+        panel: the panel model (None: no panel estimate).
+        panel_method: "triangulate" or "pnp" (see :mod:`kagami.triangulator.panel`).
+        smoothing: None or {min_cutoff, beta, d_cutoff, max_gap_s} for a One Euro filter.
+    """
+
+    def __init__(self, rig: CameraRig, max_reprojection_px: float = 6.0,
+                 panel: PanelModel | None = None, panel_method: str = "triangulate",
+                 smoothing: Mapping | None = None):
+        self.rig = rig
+        self.names = rig.names
+        self.triangulator = Triangulator(list(rig), max_reprojection_px=max_reprojection_px)
+        self.panel = PanelEstimator(list(rig), panel, panel_method, max_reprojection_px) if panel else None
+        self.filter = OneEuroFilter(len(PARTS), **dict(smoothing)) if smoothing is not None else None
+        self.rejected_views = 0
+
+    def points(self, blobs: Mapping[str, tuple[np.ndarray, np.ndarray]]):
+        """Triangulate face and hands: ``blobs`` {camera: (pixels (3, 2), confidence (3,))}."""
+        px = np.full((len(PARTS), len(self.names), 2), np.nan)
+        conf = np.zeros((len(PARTS), len(self.names)))
+        for v, name in enumerate(self.names):
+            if name in blobs:
+                px[:, v], conf[:, v] = blobs[name]
+        return self.triangulator.solve(px, conf)
+
+    def step(self, blobs: Mapping[str, tuple[np.ndarray, np.ndarray]],
+             markers: Mapping[str, Mapping[int, np.ndarray]], stamp_ns: int,
+             views_joined: list[str], late_views: list[str]) -> dict:
+        """The effectors body of one group (see docs/contracts.md).
+
+        Args:
+            blobs: {camera: (pixels (3, 2), confidence (3,))} from :func:`parse_blobs`.
+            markers: {camera: {marker id: (4, 2) pixels}} from ``parse_markers``.
+            stamp_ns: the group's capture time (for the smoothing's clock).
+        """
+        tri = self.points(blobs)
+        self.rejected_views += int(tri.rejected.sum())
+        positions = tri.points
+        if self.filter is not None:
+            positions = self.filter(stamp_ns * 1e-9, positions)
+        points = {}
+        for i, part in enumerate(PARTS):
+            if not tri.present[i]:
+                points[part] = None
+                continue
+            points[part] = {"position": _vec(positions[i]), "residual_px": float(tri.residual_px[i]),
+                            "views": [self.names[v] for v in np.flatnonzero(tri.used[i])],
+                            "confidence": float(tri.confidence[i])}
+        panel = None
+        if self.panel is not None and markers:
+            pose = self.panel.estimate(markers)
+            panel = pose.to_body() if pose is not None else None
+        return {"points": points, "panel": panel, "views_joined": list(views_joined),
+                "late_views": list(late_views)}

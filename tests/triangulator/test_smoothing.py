@@ -1,0 +1,41 @@
+"""One Euro smoothing: it reduces jitter, its measured lag matches the stated one, gaps restart it."""
+import numpy as np
+import pytest
+
+from kagami.triangulator.smoothing import OneEuroFilter, lag_s
+
+
+def test_lag_on_a_ramp_matches_the_formula():
+    f = OneEuroFilter(1, min_cutoff=1.0, beta=10.0)
+    speed, dt = 0.5, 1 / 30
+    for k in range(120):
+        t = k * dt
+        out = f(t, np.array([[speed * t, 0, 1.0]]))
+    measured = (speed * t - out[0, 0]) / speed
+    print(f"One Euro lag at 0.5 m/s: measured {1000 * measured:.1f} ms, stated {1000 * lag_s(0.5):.1f} ms")
+    assert measured == pytest.approx(lag_s(0.5), rel=0.1)
+    assert lag_s(0.0) == pytest.approx(1 / (2 * np.pi))
+
+
+def test_reduces_jitter_of_a_still_point():
+    rng = np.random.default_rng(0)
+    f = OneEuroFilter(3)
+    raw = 0.5 + rng.normal(0, 0.003, (300, 3, 3))
+    out = np.array([f(k / 30, raw[k]) for k in range(300)])
+    assert out[50:].std() < 0.5 * raw[50:].std()
+
+
+def test_missing_points_and_gaps_restart():
+    f = OneEuroFilter(2)
+    f(0.0, np.array([[0, 0, 0], [1, 1, 1.0]]))
+    out = f(1 / 30, np.array([[np.nan] * 3, [1.1, 1, 1]]))
+    assert np.isnan(out[0]).all() and 1.0 < out[1, 0] < 1.1
+    out = f(2 / 30, np.array([[5, 5, 5.0], [1.1, 1, 1]]))
+    assert np.allclose(out[0], 5)             # restarted: passes through
+    out = f(2.0, np.array([[9, 9, 9.0], [7, 7, 7.0]]))
+    assert np.allclose(out, [[9] * 3, [7] * 3])  # gap > max_gap_s: everything restarts
+
+
+def test_bad_settings_are_refused():
+    with pytest.raises(ValueError, match="min_cutoff > 0"):
+        OneEuroFilter(1, min_cutoff=0)
