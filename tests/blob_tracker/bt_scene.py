@@ -6,7 +6,6 @@ fires on the clutter too.
 """
 import cv2
 import numpy as np
-import pytest
 
 from kagami.runtime.cameras import Camera
 
@@ -51,13 +50,3 @@ class MiniScene:
         noise = self.rng.normal(0, 2.0, img.shape)
         img = np.clip(img + noise, 0, 255).astype(np.uint8)
         return img, truth
-
-
-@pytest.fixture
-def mini_scene():
-    return MiniScene
-
-
-@pytest.fixture
-def camera():
-    return scene_camera()
