@@ -103,13 +103,13 @@ def _norm(u):
 
 
 def body_frame(pelvis, neck, forward_ref) -> tuple:
-    """Rows (left, forward, up) of a torso from ``pelvis`` to ``neck`` (3-sequences, metres),
+    """Rows (left, forward = left x up, up) of a torso from ``pelvis`` to ``neck`` (3-sequences, metres),
     its yaw from ``forward_ref`` (the way the user faces, 3-sequence); unit 3-tuples."""
     up = _norm(_sub(neck, pelvis))
     left = _norm(_cross(up, forward_ref))
     if left == (0.0, 0.0, 0.0):                    # facing straight up or down: any left will do
         left = _norm(_cross(up, (0.0, -1.0, 0.0) if abs(up[1]) < 0.9 else (1.0, 0.0, 0.0)))
-    return left, _cross(up, left), up
+    return left, _cross(left, up), up
 
 
 class Relaxer:

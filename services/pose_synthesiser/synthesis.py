@@ -1,0 +1,233 @@
+"""The pose synthesiser's core: measured points in, a fitted skeleton out (DESIGN §1.3).
+
+One :meth:`PoseSynthesiser.step` per ``effectors`` or ``targets`` message:
+
+1. read the points (face, hands); NaN, inf or ``null`` mean "not seen";
+2. scale the skeleton to the user (``height_m``, or estimated from the face over the first seconds);
+3. pins: the head from the face (face = head + body-frame offset, the body's yaw taken from the
+   previous frame's shoulder line), the pelvis of a seated user, each seen hand at its point;
+   a hand not seen holds its last place for ``hold_s``, then hangs free under gravity; a hand
+   target inside the torso is moved to the torso's surface; a target beyond reach (or too close to
+   the shoulder to fold onto) becomes a soft pull, so the arm stretches toward it;
+4. relax (warm-started from the previous frame), fit the body parts, carry the finger postures.
+
+No input makes it raise anything but :class:`MessageError` (a malformed message), and nothing it
+returns is NaN.
+"""
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+
+from kagami.runtime.errors import ConfigError, MessageError
+
+from . import skeleton as skeleton_mod
+from .fitting import Fitter, torso_frame
+from .postures import HANDS, Postures
+from .relax import RelaxParams, Relaxer, RelaxResult
+
+log = logging.getLogger(__name__)
+
+DEFAULTS = {
+    "height_m": None,          # None: estimate from the face over the first `height_window_s`
+    "height_window_s": 2.0,
+    "seated": True,            # pin the pelvis at the (scaled) configured seat position
+    "max_iterations": 200,
+    "tolerance_m": 0.001,      # largest link-length error accepted
+    "hold_s": 0.5,             # how long a lost hand holds its place before it hangs
+    "gravity_step": 0.01,      # Δg, metres per sweep
+    "stiffness": 1.0,          # K·Δf, fraction of a link's error corrected per sweep
+    "time_cap_s": 0.02,        # the solve never takes longer than this
+    "reach_tol_m": 0.01,       # a hand within this of its target has reached it
+    "skeleton": None,          # path of a skeleton file; None: config/skeleton.yaml
+}
+
+
+def parse_points(points) -> dict[str, np.ndarray | None]:
+    """``{face|left_hand|right_hand: (3,) float or None}`` from a message's ``points`` map.
+
+    A missing key, ``null``, or a position with NaN/inf is "not seen".  Raises MessageError when
+    the map or an entry has the wrong shape.
+    """
+    if not isinstance(points, dict):
+        raise MessageError(f"'points' must be a map of face/left_hand/right_hand, got {type(points).__name__}; "
+                           "fix the sender (triangulator or affordance engine)")
+    out: dict[str, np.ndarray | None] = {}
+    for name in skeleton_mod.POINTS:
+        entry = points.get(name)
+        if entry is None:
+            out[name] = None
+            continue
+        pos = entry.get("position") if isinstance(entry, dict) else None
+        try:
+            arr = np.asarray(pos, dtype=np.float64).reshape(3)
+        except (TypeError, ValueError) as exc:
+            raise MessageError(f"points.{name}.position must be [x, y, z] metres, got {pos!r}; "
+                               "send null for a point not seen") from exc
+        out[name] = arr if np.all(np.isfinite(arr)) and np.all(np.abs(arr) < 1e3) else None
+    return out
+
+
+class PoseSynthesiser:
+    """The stateful per-frame core (one per service); see the module docstring."""
+
+    def __init__(self, options: dict | None = None):
+        opts = dict(DEFAULTS)
+        unknown = set(options or {}) - set(DEFAULTS)
+        if unknown:
+            raise ConfigError(f"unknown pose-synthesiser options {sorted(unknown)}; known: {sorted(DEFAULTS)}")
+        opts.update(options or {})
+        self.opts = opts
+        self.params = RelaxParams(max_iterations=int(opts["max_iterations"]), tolerance_m=float(opts["tolerance_m"]),
+                                  gravity_step=float(opts["gravity_step"]), stiffness=float(opts["stiffness"]),
+                                  time_cap_s=float(opts["time_cap_s"]))
+        if not 0.0 < self.params.stiffness <= 1.0:
+            raise ConfigError(f"stiffness {self.params.stiffness} must be in (0, 1]")
+        self.base = skeleton_mod.load(opts["skeleton"])
+        self.estimator = None
+        height = opts["height_m"]
+        if height is None:
+            self.estimator = skeleton_mod.HeightEstimator(self.base, window_s=float(opts["height_window_s"]))
+            height = self.estimator.height_m
+        self._rescale(float(height))
+        self.postures = Postures()
+        self.pose: np.ndarray | None = None
+        self.last_seen: dict[str, tuple[float, np.ndarray]] = {}
+        self.problems: list[str] = []
+
+    def _rescale(self, height_m: float) -> None:
+        old = getattr(self, "sk", None)
+        self.sk = self.base.scaled(height_m)
+        self.relaxer = Relaxer(self.sk, self.params)
+        self.fitter = Fitter(self.sk)
+        ix = self.sk.index
+        self.ix = ix
+        self.arm = {h: (ix[h.replace("hand", "shoulder")], ix[h],
+                        self.sk.lengths[self.sk.links.index(f"{h.replace('hand', 'shoulder')}-{h.replace('hand', 'elbow')}")],
+                        self.sk.lengths[self.sk.links.index(f"{h.replace('hand', 'elbow')}-{h}")]) for h in HANDS}
+        chain = ("pelvis-spine", "spine-neck", "neck-head")
+        self.spine_len = float(sum(self.sk.lengths[self.sk.links.index(c)] for c in chain))
+        if old is not None and getattr(self, "pose", None) is not None:
+            self.pose = self.pose * (height_m / old.height_m)
+
+    def reset(self) -> None:
+        """Forget the previous frame (the next solve starts cold, from the rest pose)."""
+        self.pose = None
+        self.last_seen.clear()
+        self.fitter.prev_q = None
+
+    # --- one frame ---------------------------------------------------------------------------
+    def solve(self, pts: dict[str, np.ndarray | None], t_s: float, warm: bool = True
+              ) -> tuple[RelaxResult, dict, dict]:
+        """Relax onto parsed points; returns the result, the flags and the targets used."""
+        if self.estimator is not None and not self.estimator.frozen:
+            h = self.estimator.update(t_s, pts["face"])
+            if abs(h - self.sk.height_m) > 0.01 or (self.estimator.frozen and h != self.sk.height_m):
+                self._rescale(h)
+        sk, ix = self.sk, self.ix
+        init = self.pose if (warm and self.pose is not None) else sk.rest
+        frame = torso_frame(init, ix)
+        pins: dict[int, np.ndarray] = {}
+        soft: dict[int, np.ndarray] = {}
+        flags: dict[str, dict] = {}
+        if self.opts["seated"]:
+            pins[ix["pelvis"]] = sk.rest[ix["pelvis"]]
+        pins[ix["head"]], flags["face"] = self._head(pts["face"], t_s, frame, init)
+        targets = {}
+        for hand in HANDS:
+            target, flag = self._hand_target(hand, pts[hand], t_s)
+            flags[hand] = flag
+            if target is None:
+                continue
+            targets[hand] = target
+            target, inside = self._out_of_torso(target, init, frame)
+            shoulder, j, l1, l2 = self.arm[hand]
+            dist = float(np.linalg.norm(target - init[shoulder]))
+            if inside or dist > (l1 + l2) * 0.995 or dist < abs(l1 - l2) + 0.01:
+                # out of reach (or too close to fold onto): pull toward the nearest reachable point
+                u = (target - init[shoulder]) / max(dist, 1e-9)
+                soft[j] = init[shoulder] + u * float(np.clip(dist, abs(l1 - l2) + 0.01, (l1 + l2) * 0.995))
+            else:
+                pins[j] = target
+        res = self.relaxer.solve(init, pins, soft)
+        if not np.all(np.isfinite(res.pose)):               # never publish NaN: start again cold
+            log.error("relaxation produced a non-finite pose; restarting from the rest pose")
+            res = self.relaxer.solve(sk.rest, pins, {})
+            res.pose = self.relaxer.tree_fix(np.where(np.isfinite(res.pose), res.pose, sk.rest))
+        for hand in HANDS:
+            t = targets.get(hand)
+            flags[hand]["reached"] = bool(t is not None and np.linalg.norm(res.pose[ix[hand]] - t)
+                                          <= self.opts["reach_tol_m"])
+        self.pose = res.pose
+        return res, flags, targets
+
+    def _head(self, face, t_s, frame, init):
+        """Head pin from the face (or its last place), clamped to the spine's reach from the pelvis."""
+        if face is not None:
+            fwd = frame[:, 1].copy()
+            fwd[2] = 0.0
+            n = float(np.linalg.norm(fwd))
+            fwd = fwd / n if n > 1e-6 else np.array([0.0, -1.0, 0.0])
+            left = np.array([-fwd[1], fwd[0], 0.0])             # up x forward
+            off = self.sk.offsets["face"][1]
+            head = face - (off[0] * left + off[1] * fwd + off[2] * np.array([0.0, 0.0, 1.0]))
+            self.last_seen["face"] = (t_s, head)
+            flag = {"tracked": True, "holding": False}
+        elif "face" in self.last_seen:
+            head = self.last_seen["face"][1]
+            flag = {"tracked": False, "holding": True}
+        else:
+            head = init[self.ix["head"]]
+            flag = {"tracked": False, "holding": False}
+        if self.opts["seated"]:
+            pel = self.sk.rest[self.ix["pelvis"]]
+            d = head - pel
+            n = float(np.linalg.norm(d))
+            lo, hi = 0.6 * self.spine_len, 0.998 * self.spine_len
+            if n > hi or n < lo:
+                d = d / n if n > 1e-9 else np.array([0.0, 0.0, 1.0])
+                head = pel + d * min(max(n, lo), hi)
+        return np.array(head, dtype=np.float64), flag
+
+    def _hand_target(self, hand, pos, t_s):
+        if pos is not None:
+            self.last_seen[hand] = (t_s, pos)
+            return pos, {"tracked": True, "reached": False, "holding": False}
+        seen = self.last_seen.get(hand)
+        if seen is not None and 0.0 <= t_s - seen[0] <= self.opts["hold_s"]:
+            return seen[1], {"tracked": False, "reached": False, "holding": True}
+        return None, {"tracked": False, "reached": False, "holding": False}
+
+    def _out_of_torso(self, target, pose, frame):
+        """A target inside the torso (elliptic cylinder pelvis -> neck) moved to just outside it."""
+        ix = self.ix
+        pel, neck = pose[ix["pelvis"]], pose[ix["neck"]]
+        loc = frame.T @ (target - pel)
+        a, b = self.relaxer.torso_ab * 1.02
+        e = (loc[0] / a) ** 2 + (loc[1] / b) ** 2
+        if not (0.0 < loc[2] < float(np.dot(neck - pel, frame[:, 2])) and e < 1.0):
+            return target, False
+        if e < 1e-8:
+            loc[1] = -b                                      # on the axis: out to the front
+        else:
+            loc[:2] /= math.sqrt(e)
+        return pel + frame @ loc, True
+
+    def step(self, body: dict, t_s: float) -> dict:
+        """One ``effectors``/``targets`` body -> the ``skeleton`` body (docs/contracts.md)."""
+        if not isinstance(body, dict):
+            raise MessageError(f"message body must be a map, got {type(body).__name__}")
+        pts = parse_points(body.get("points"))
+        names, self.problems = self.postures.update(body.get("postures"))
+        res, flags, _ = self.solve(pts, t_s)
+        pos, q, _, length = self.fitter.fit(res.pose)
+        sk = self.sk
+        links = {name: {"from": sk.names[a], "to": sk.names[b], "position": pos[i].tolist(),
+                        "rotation": q[i].tolist(), "length": float(length[i])}
+                 for i, (name, a, b) in enumerate(zip(sk.links, sk.link_a, sk.link_b))}
+        return {"joints": sk.pose_dict(res.pose), "links": links, "flags": flags, "postures": names,
+                "fingers": self.postures.fingers(), "iterations": int(res.iterations),
+                "residual_m": float(res.residual_m), "converged": bool(res.converged),
+                "height_m": float(sk.height_m)}
