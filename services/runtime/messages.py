@@ -165,7 +165,9 @@ def _make_array(desc: dict, buffers: Sequence[memoryview], used: set) -> np.ndar
     if buf.nbytes != expected:
         raise MessageError(f"array {index}: buffer holds {buf.nbytes} bytes, shape {shape} of {dtype} "
                            f"needs {expected}")
-    return np.frombuffer(buf, dtype=dtype).reshape(shape)
+    arr = np.frombuffer(buf, dtype=dtype).reshape(shape)
+    arr.flags.writeable = False  # a view of the received frame: copy before changing it
+    return arr
 
 
 def decode_map(frames: Sequence) -> tuple[str, dict]:

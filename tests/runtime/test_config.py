@@ -1,0 +1,66 @@
+"""The graph: endpoints derived from config/pipeline.yaml, environment overrides, refusals."""
+import copy
+
+import pytest
+import yaml
+
+from kagami.runtime.config import Graph
+from kagami.runtime.context import resolve_options
+from kagami.runtime.errors import ConfigError
+from kagami.runtime.paths import config_dir
+
+
+@pytest.fixture
+def doc():
+    return yaml.safe_load((config_dir() / "pipeline.yaml").read_text())
+
+
+def test_endpoints_follow_the_file(doc):
+    g = Graph(doc)
+    assert g.connect_endpoints("frames", ["cam0", "cam1"]) == ["tcp://127.0.0.1:5600"]
+    assert g.publisher_of("effectors").name == "triangulator"
+    assert g.sink_families(["capture", "blob-tracker", "triangulator"]) == ["effectors"]
+
+
+def test_per_camera_replicas_get_their_own_ports(doc):
+    doc["services"]["blob-tracker"]["replicas"] = "per_camera"
+    g = Graph(doc)
+    assert g.connect_endpoints("blobs", ["cam0", "cam1", "cam2"]) == [
+        "tcp://127.0.0.1:5610", "tcp://127.0.0.1:5710", "tcp://127.0.0.1:5810"]
+    names = [i.name for i in g.instances(g.service("blob-tracker"), ["cam0", "cam1"])]
+    assert names == ["blob-tracker.cam0", "blob-tracker.cam1"]
+
+
+def test_environment_overrides_hosts_and_endpoints(doc, monkeypatch):
+    g = Graph(doc)
+    monkeypatch.setenv("KAGAMI_HOST_BLOB_TRACKER", "tracker-box")
+    monkeypatch.setenv("KAGAMI_BIND_HOST", "0.0.0.0")
+    assert g.connect_endpoints("blobs", ["cam0"]) == ["tcp://tracker-box:5610"]
+    assert g.bind_endpoint(g.instances(g.service("capture"), [])[0], "frames") == "tcp://0.0.0.0:5600"
+    monkeypatch.setenv("KAGAMI_ENDPOINT_EFFECTORS", "tcp://a:1, tcp://b:2")
+    assert g.connect_endpoints("effectors", []) == ["tcp://a:1", "tcp://b:2"]
+
+
+def test_bad_graphs_are_refused_with_the_reason(doc):
+    bad = copy.deepcopy(doc)
+    bad["services"]["capture"]["colour"] = "blue"
+    with pytest.raises(ConfigError, match="colour"):
+        Graph(bad)
+    bad = copy.deepcopy(doc)
+    bad["services"]["triangulator"]["outputs"]["frames"] = {"port": 5999}
+    with pytest.raises(ConfigError, match="two publishers"):
+        Graph(bad)
+    bad = copy.deepcopy(doc)
+    bad["services"]["triangulator"]["outputs"]["effectors"]["port"] = 5600
+    with pytest.raises(ConfigError, match="port 5600"):
+        Graph(bad)
+    bad = copy.deepcopy(doc)
+    bad["services"]["triangulator"]["inputs"]["nothing"] = {}
+    with pytest.raises(ConfigError, match="no service publishes"):
+        Graph(bad)
+
+
+def test_unknown_option_is_refused_naming_the_known_ones():
+    with pytest.raises(ConfigError, match=r"unknown option 'sped'.*known options: speed"):
+        resolve_options("capture", {"speed": 1}, {"sped": 2})
+    assert resolve_options("capture", {"speed": 1, "x": 0}, {"speed": 2}) == {"speed": 2, "x": 0}
