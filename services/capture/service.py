@@ -29,8 +29,11 @@ OPTIONS = {
     "fps": 30.0,                # synthetic studio frame rate
     "cameras": None,            # cameras.yaml overriding ctx.rig (required for camera:<ids>)
     "max_frames": None,         # stop after this many ticks
-    "flow_window": 4,           # rate max: ticks in flight ahead of the sinks
+    "flow_window": 1,           # rate max: ticks in flight ahead of the sinks (1 = lossless
+                                #   through `latest` inputs; more only if every input is `queue`)
     "flow_timeout_s": 2.0,      # rate max: give up waiting for the sinks after this, count a stall
+    "start_wait_s": 15.0,       # with sinks: re-send the first tick until they report it, this long
+    "resend_s": 0.5,            #   ... every this many seconds (late subscribers miss what came before)
     "end_wait_s": 5.0,          # at the end: wait this long for the last seq to reach the sinks
     "verify": True,             # video: decode every file at open to find truncation early
     "reconnect_min_s": 0.5,     # camera: first reconnect delay
@@ -122,6 +125,28 @@ def _wait_for(node, flow, seq: int, timeout_s: float) -> bool:
     return True
 
 
+def _handshake(node, flow, tick: Tick, stamp_ns: int, timeout_s: float, resend_s: float) -> bool:
+    """Re-send the first tick until the sinks report it (True), or timeout/stop (False).
+
+    ZeroMQ subscribers that connect after a message was sent never see it ("slow joiner"), and
+    stages start at different speeds: without this the first ticks of a replay would be lost.
+    A stage may see the first tick twice when it is merely slow to start.
+    """
+    now = time.monotonic()
+    give_up, resend_at = now + timeout_s, now + resend_s
+    while flow.done_seq() < tick.index:
+        now = time.monotonic()
+        if now >= give_up or not node.running:
+            return False
+        if now >= resend_at:
+            publish_tick(node, tick, stamp_ns)
+            node.count("first_tick_resends")
+            resend_at = now + resend_s
+        if not node.sleep_until(min(give_up, resend_at, now + _POLL_S)):
+            return False
+    return True
+
+
 def publish_tick(node, tick: Tick, stamp_ns: int) -> None:
     """One ``frame`` message per image (all with ``seq = tick.index``), then ``truth`` if known."""
     for cam, image in tick.images.items():
@@ -147,9 +172,8 @@ def run(node, ctx, **factories) -> None:
     flow = _flow(node, ctx)
     counters = _Counters(node)
     meter = RateMeter()
-    pacer = None
-    if not source.live and rate != "max":
-        pacer = Pacer(1.0 / (rate or source.fps), time.monotonic())
+    paced = not source.live and rate != "max"
+    pacer = Pacer(1.0 / (rate or source.fps), time.monotonic()) if paced else None
     log.info("capture: %s, %d camera(s) %s, %s", opts["source"], len(source.rig),
              ", ".join(source.rig.names), "rate max" if rate == "max" else
              f"{(rate or source.fps):.2f} fps")
@@ -178,6 +202,15 @@ def run(node, ctx, **factories) -> None:
             stamp = tick.stamp_ns if source.live else time.time_ns()
             publish_tick(node, tick, stamp)
             last_seq, published = tick.index, published + 1
+            if published == 1 and flow is not None and not source.live:
+                if not _handshake(node, flow, tick, stamp, float(opts["start_wait_s"]),
+                                  float(opts["resend_s"])):
+                    if not node.running:
+                        break
+                    log.warning("capture: the last stages reported nothing within %.1f s of the "
+                                "first tick; going on", float(opts["start_wait_s"]))
+                if paced:  # the schedule starts once the pipeline is listening
+                    pacer = Pacer(pacer.period, time.monotonic() + pacer.period)
             meter.tick(time.monotonic())
             node.gauge("fps", round(meter.rate(), 2))
         if flow is not None and last_seq >= 0 and node.running:

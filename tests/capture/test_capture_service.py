@@ -200,3 +200,25 @@ def test_parse_rate():
 def test_unknown_option_is_refused():
     with pytest.raises(ConfigError, match="unknown option 'speed'"):
         ctx(speed=2)
+
+
+class LateJoinerNode(FakeNode):
+    """The sinks connect only after ``join_after`` messages were published: those are lost."""
+
+    def __init__(self, join_after=3, **kw):
+        super().__init__(**kw)
+        self.join_after = join_after
+
+    def flow_done_seq(self):
+        return max((m.seq for m in self.published[self.join_after:]), default=-1)
+
+
+@pytest.mark.parametrize("rate", ["max", None])
+def test_first_tick_is_resent_until_the_sinks_have_it(rate):
+    node = LateJoinerNode(join_after=6)   # the first tick (2 frames + truth) and one re-send are lost
+    c = ServiceContext.for_test(options={"rate": rate, "resend_s": 0.0}, rig=small_rig(), defaults=OPTIONS,
+                                sink_families=["skeleton"])
+    service.run(node, c, studio_factory=FakeStudio)
+    seqs = [m.seq for m in node.on("frames/cam0")]
+    assert seqs[:3] == [0, 0, 0] and seqs[3:] == [1, 2, 3, 4, 5]
+    assert node.status.counters["first_tick_resends"] == 2
