@@ -1,0 +1,41 @@
+"""SyntheticSource over the studio API, and the rate meter."""
+from __future__ import annotations
+
+import pytest
+
+from kagami.capture.sources import RateMeter, SyntheticSource, open_source
+from kagami.runtime.errors import SourceError
+
+from test_capture_service import FakeStudio, small_rig
+
+
+def test_finite_script_then_end():
+    src = open_source("synthetic", {"scenario": "door", "seed": 4, "fps": 10.0}, rig=small_rig(),
+                      studio_factory=FakeStudio)
+    assert isinstance(src, SyntheticSource) and not src.live and src.fps == 10.0
+    ticks = [src.read() for _ in range(6)]
+    assert src.read() is None and src.read() is None
+    assert [t.index for t in ticks] == list(range(6)) == [t.frame_index for t in ticks]
+    assert ticks[2].truth["scenario"] == "door" and ticks[2].truth["t_s"] == pytest.approx(0.2)
+    assert sorted(ticks[0].images) == ["cam0", "cam1"]
+    assert src.stats()["frames_read"] == 6
+
+
+def test_loop_restarts_the_script():
+    src = SyntheticSource(small_rig(), loop=True, studio_factory=FakeStudio)
+    ticks = [src.read() for _ in range(14)]
+    assert [t.frame_index for t in ticks] == [i % 6 for i in range(14)]
+    assert ticks[-1].index == 13
+
+
+def test_empty_script_is_an_error():
+    with pytest.raises(SourceError, match="no frames"):
+        SyntheticSource(small_rig(), studio_factory=lambda rig, **kw: FakeStudio(rig, n_frames=0, **kw))
+
+
+def test_rate_meter():
+    m = RateMeter(window=5)
+    assert m.rate() == 0.0
+    for k in range(10):
+        m.tick(k * 0.04)
+    assert m.rate() == pytest.approx(25.0)
