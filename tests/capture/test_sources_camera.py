@@ -193,3 +193,23 @@ def test_open_source_camera_uses_cameras_option(tmp_path):
     src.close()
     with pytest.raises(ConfigError, match="no camera calibration"):
         open_source("camera:0", {}, rig=None, capture_factory=Factory())
+
+
+def test_real_videocapture_on_files_reconnects_at_their_end(tmp_path):
+    """cv2.VideoCapture itself (the default factory) with video files standing in for devices: at
+    the end of a file the grab fails, the device is reopened and delivers from its start again."""
+    from kagami.capture.video import VideoFolderWriter
+
+    r = rig(2)
+    with VideoFolderWriter(tmp_path, r, fps=30.0) as w:
+        for i in range(5):
+            w.write({c.name: np.full((48, 64, 3), 40 * i, np.uint8) for c in r})
+    src = CameraSource([str(tmp_path / "cam0.mp4"), str(tmp_path / "cam1.mp4")], r, backoff_min_s=0.0)
+    ticks = [src.read() for _ in range(11)]   # 5 frames, the failed grab at the end, 5 again
+    src.close()
+    full = [t for t in ticks if len(t.images) == 2]
+    assert len(full) == 10 and [t.index for t in full] == list(range(10))
+    means = [int(t.images["cam1"].mean()) for t in full]
+    assert means[:5] == pytest.approx([0, 40, 80, 120, 160], abs=3) and means[5] == pytest.approx(0, abs=3)
+    st = src.stats()
+    assert st["read_failures"] == 2 and st["reconnects"] == 2 and src.fps == pytest.approx(30.0)
