@@ -177,7 +177,7 @@ class Segmenter:
             return None
         up = cv2.resize(comp, (x1 - x0, y1 - y0), interpolation=cv2.INTER_NEAREST)
         up = cv2.dilate(up, _K3)
-        sk = self.skin.mask(cv2.cvtColor(roi, cv2.COLOR_BGR2YCrCb))
+        sk = self.skin.mask(cv2.cvtColor(roi, cv2.COLOR_BGR2YCrCb), blur=5)
         full = cv2.bitwise_and(sk, sk, mask=up)
         full = cv2.morphologyEx(full, cv2.MORPH_CLOSE, _K5)
         full = cv2.bitwise_and(full, full, mask=up)

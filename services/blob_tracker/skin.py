@@ -143,11 +143,18 @@ class SkinModel:
                                  "one written by `kagami calibrate skin`")
         return cv2.calcBackProject([ycrcb], _CHANNELS, self._lut, _RANGES, 255.0)
 
-    def mask(self, ycrcb: np.ndarray) -> np.ndarray:
-        """(H, W) uint8 0/255 skin mask: learned model when seeded, else the permissive rule."""
+    def mask(self, ycrcb: np.ndarray, blur: int = 3) -> np.ndarray:
+        """(H, W) uint8 0/255 skin mask: learned model when seeded, else the permissive rule.
+
+        Args:
+            blur: box filter size applied to the probability before the threshold (sensor noise
+                scatters single pixels across histogram bins); 1 for none.
+        """
         if self._lut is None:
             return permissive_mask(ycrcb)
         prob = self.probability(ycrcb)
+        if blur > 1:
+            prob = cv2.blur(prob, (blur, blur))
         return cv2.threshold(prob, int(self.threshold * 255), 255, cv2.THRESH_BINARY)[1]
 
     # --- files ----------------------------------------------------------------------------

@@ -71,6 +71,8 @@ class Track:
     missing: int = 10**6
     track_id: int = -1
     merged: bool = False
+    border: bool = False
+    merged_frames: int = 0
     frames_tracked: int = 0
 
     def lost(self, lost_after: int) -> bool:
@@ -139,6 +141,18 @@ class LabelTracker:
             cost = cost + 0.5 * (np.linalg.norm(c - me.pos, axis=1) / (0.3 * self.w)) ** 2
         return cost
 
+    def _leaving(self, tr: Track, pred: np.ndarray) -> bool:
+        """The track is predicted outside the image, or sat on its border moving outward."""
+        if not (0 <= pred[0] <= self.w - 1 and 0 <= pred[1] <= self.h - 1):
+            return True
+        if not tr.border:
+            return False
+        margin = 0.6 * float(max(tr.size))
+        vu, vv = tr.vel
+        out = np.array([pred[0] < margin and vu < -0.5, pred[0] > self.w - 1 - margin and vu > 0.5,
+                        pred[1] < margin and vv < -0.5, pred[1] > self.h - 1 - margin and vv > 0.5])
+        return bool(out.any())
+
     def _costs(self, seg: Segmentation, gated: bool):
         cands = seg.candidates
         k = len(cands)
@@ -157,25 +171,31 @@ class LabelTracker:
                 single[t, 0] = shared[t, 0] = 4.0
                 continue
             pred = tr.predict()
-            sig = self.sigma_px + 0.5 * float(np.linalg.norm(tr.vel)) + 6.0 * tr.missing
+            sig = (self.sigma_px + 0.5 * float(np.linalg.norm(tr.vel)) + 6.0 * tr.missing
+                   + 4.0 * tr.merged_frames)
             d2 = np.sum((c - pred) ** 2, axis=1) / sig**2
             area_cost = (np.log(a / tr.area) / 0.45) ** 2
+            area_cost = np.where((border > 0) | tr.border, 0.2 * area_cost, area_cost)   # partly out of view
             single[t, 1:] = np.where(d2 < 60, d2 + area_cost, INF)
             # distance from the prediction to the blob's box (0 inside) for a shared blob
             dx = np.maximum(0, np.maximum(boxes[:, 0] - pred[0], pred[0] - boxes[:, 0] - boxes[:, 2]))
             dy = np.maximum(0, np.maximum(boxes[:, 1] - pred[1], pred[1] - boxes[:, 1] - boxes[:, 3]))
             db2 = (dx**2 + dy**2) / sig**2
             shared[t, 1:] = np.where(db2 < 30, db2 + 2.5, INF)
-            inside = 10 <= pred[0] <= self.w - 10 and 10 <= pred[1] <= self.h - 10
-            single[t, 0] = shared[t, 0] = 9.0 if inside else 1.0
+            single[t, 0] = shared[t, 0] = 1.0 if self._leaving(tr, pred) else 9.0
             areas[t] = tr.area
-        return single, shared, areas, a
+        # a hand-sized blob next to a merged track that nobody takes: the merge has split
+        unexplained = np.zeros(k)
+        for t, tr in enumerate(self.tracks):
+            if tr.merged and not tr.lost(self.lost_after):
+                unexplained = np.maximum(unexplained, np.where(single[t, 1:] < 20, 3.0, 0.0))
+        return single, shared, areas, a, unexplained
 
     def _choose(self, seg: Segmentation, gated: bool) -> np.ndarray:
         """(3,) the best assignment: candidate index per track, -1 = missing."""
         k = len(seg.candidates)
         combos = _COMBOS[k]
-        single, shared, areas, a = self._costs(seg, gated)
+        single, shared, areas, a, unexplained = self._costs(seg, gated)
         col = combos + 1
         same = (combos[:, :, None] == combos[:, None, :]) & (combos[:, :, None] >= 0)   # (M, 3, 3)
         n_same = same.sum(axis=2)                                                          # (M, 3)
@@ -191,6 +211,9 @@ class LabelTracker:
             pen = np.where(ak < lo, (np.log(ak / lo) / 0.3) ** 2,
                            np.where(ak > hi, (np.log(ak / hi) / 0.3) ** 2, 0.0))
             total = total + np.sum(np.where(is_shared, pen / np.maximum(n_same, 1), 0.0), axis=1)
+        if k and unexplained.any():
+            taken = (combos[:, :, None] == np.arange(k)[None, None, :]).any(axis=1)     # (M, k)
+            total = total + (~taken * unexplained[None, :]).sum(axis=1)
         return combos[int(np.argmin(total))]
 
     # --- the step -------------------------------------------------------------------------
@@ -212,6 +235,7 @@ class LabelTracker:
             if k < 0:
                 tr.missing += 1
                 tr.merged = False
+                tr.merged_frames = 0
                 tr.vel = tr.vel * 0.5
                 out[tr.label] = None
                 continue
@@ -231,14 +255,17 @@ class LabelTracker:
                 tr.pos = new
                 tr.area = cand.area if was_lost else 0.7 * tr.area + 0.3 * cand.area
                 tr.size = np.array(cand.bbox[2:], float)
+                tr.border = bool(cand.border)
                 tr.merged = False
+                tr.merged_frames = 0
                 conf = (0.9 if not cand.border else 0.5) * (0.7 if was_lost else 1.0)
                 out[tr.label] = _report(new, cand.area, cand.bbox, cand.orientation_rad, conf, tr.track_id, [])
             else:
                 est = _mean_shift(seg, cand.index, tr.predict(), tr.size)
-                tr.vel = 0.7 * tr.vel
+                tr.vel = 0.9 * tr.vel
                 tr.pos = est
                 tr.merged = True
+                tr.merged_frames += 1
                 biggest = all(tr.area >= self.tracks[LABELS.index(p)].area for p in partners)
                 conf = 0.5 if biggest else 0.25
                 w, h = tr.size

@@ -1,0 +1,157 @@
+"""The blob tracker's pure cores on a small synthetic scene (no studio, no sockets)."""
+import cv2
+import numpy as np
+import pytest
+
+from kagami.blob_tracker.background import BackgroundModel
+from kagami.blob_tracker.core import CameraTracker, check_frame
+from kagami.blob_tracker.errors import FrameError, SkinModelError
+from kagami.blob_tracker.markers import MarkerDetector
+from kagami.blob_tracker.skin import SkinModel, permissive_mask
+from kagami.blob_tracker.tracker import LABELS, face_prior, side_sign
+from kagami.runtime.cameras import Camera, CameraRig
+from kagami.runtime.errors import KagamiError
+from kagami.runtime.paths import config_dir
+
+from bt_scene import SKIN, WOOD, MiniScene, scene_camera
+
+
+def lin(a, b, i0, i1):
+    def f(i):
+        t = min(1.0, max(0.0, (i - i0) / (i1 - i0)))
+        return (a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t)
+    return f
+
+
+def run(scene, n):
+    """Per frame: {label: error px | 'missing' | None (absent and not reported)}, and the tracker."""
+    ct = CameraTracker(scene_camera())
+    rows = []
+    for i in range(n):
+        img, truth = scene.frame(i)
+        out = ct.step(img)
+        row = {}
+        for lab in LABELS:
+            rep, t = out["blobs"][lab], truth[lab]
+            if rep is None:
+                row[lab] = None if t is None else "missing"
+            else:
+                row[lab] = float(np.hypot(rep["centroid"][0] - t[0], rep["centroid"][1] - t[1])) if t else "invented"
+        rows.append(row)
+    return rows, ct
+
+
+# --- skin -------------------------------------------------------------------------------------
+def test_learned_skin_model_rejects_wood_that_the_fixed_rule_accepts():
+    img = np.zeros((40, 80, 3), np.uint8)
+    img[:, :40] = SKIN
+    img[:, 40:] = WOOD
+    ycc = cv2.cvtColor(img, cv2.COLOR_BGR2YCrCb)
+    assert permissive_mask(ycc)[:, 40:].all()           # the fixed rule calls wood skin
+    model = SkinModel()
+    skin = np.zeros(img.shape[:2], np.uint8)
+    skin[:, :40] = 255
+    model.seed(ycc, skin, cv2.bitwise_not(skin))
+    m = model.mask(ycc)
+    assert m[:, 2:38].all() and not m[:, 42:].any()
+
+
+def test_skin_model_round_trip_and_bad_files(tmp_path):
+    ycc = cv2.cvtColor(np.full((20, 20, 3), SKIN, np.uint8), cv2.COLOR_BGR2YCrCb)
+    model = SkinModel()
+    model.seed(ycc, np.full((20, 20), 255, np.uint8))
+    model.save(tmp_path / "skin.yaml")
+    back = SkinModel.load(tmp_path / "skin.yaml")
+    assert np.array_equal(back.mask(ycc), model.mask(ycc))
+    (tmp_path / "bad.yaml").write_text("kind: something_else\n")
+    with pytest.raises(SkinModelError, match="calibrate skin"):
+        SkinModel.load(tmp_path / "bad.yaml")
+    with pytest.raises(SkinModelError, match="not found"):
+        SkinModel.load(tmp_path / "none.yaml")
+    with pytest.raises(SkinModelError, match="20 pixels"):
+        SkinModel().seed(ycc, np.zeros((20, 20), np.uint8))
+
+
+# --- background -------------------------------------------------------------------------------
+def test_background_marks_moving_and_freezes_tracked_regions():
+    rng = np.random.default_rng(0)
+    bg = np.full((60, 80, 3), 120, np.uint8)
+    model = BackgroundModel(threshold=20, rate=0.2, warmup=3)
+    for _ in range(6):
+        frame = np.clip(bg + rng.normal(0, 2, bg.shape), 0, 255).astype(np.uint8)
+        model.foreground(frame)
+        model.update(frame)
+    moved = frame.copy()
+    moved[10:30, 10:30] = 220
+    assert model.foreground(moved)[10:30, 10:30].all() and not model.foreground(moved)[40:, 40:].any()
+    frozen = np.zeros(bg.shape[:2], np.uint8)
+    frozen[5:35, 5:35] = 255
+    for _ in range(30):                     # held still for a second: not absorbed where frozen
+        model.update(moved, frozen=frozen)
+    assert model.foreground(moved)[10:30, 10:30].all()
+    brighter = cv2.convertScaleAbs(frame, alpha=1.1)          # a global change of light
+    assert np.count_nonzero(model.foreground(brighter)[40:, 40:]) == 0
+
+
+# --- geometry of the views ----------------------------------------------------------------------
+def test_side_sign_follows_the_calibration_not_a_constant():
+    rig = CameraRig.load(config_dir() / "cameras" / "studio4.yaml")
+    assert all(side_sign(c) == 1.0 for c in rig)             # cameras in front: person's left on image right
+    behind = Camera.look_at("behind", eye=(0.0, 1.5, 1.1), target=(0.0, 0.0, 1.0))
+    assert side_sign(behind) == -1.0                          # seen from behind: mirrored
+    uv, area = face_prior(rig["cam0"])
+    assert rig["cam0"].in_image(uv[None])[0] and 1000 < area < 20000
+
+
+# --- tracking -----------------------------------------------------------------------------------
+def test_static_scene_labels_and_subpixel_centroids():
+    rows, ct = run(MiniScene(n=30), 30)
+    for lab in LABELS:
+        errs = [r[lab] for r in rows[8:] if isinstance(r[lab], float)]
+        assert len(errs) == 22 and np.median(errs) < 1.0, (lab, errs)
+    assert ct.seeding == "final"
+
+
+def test_hands_crossing_keep_their_labels():
+    sc = MiniScene(left=lin((450, 300), (190, 300), 10, 50), right=lin((190, 300), (450, 300), 10, 50))
+    rows, _ = run(sc, 60)
+    for r in rows[8:]:
+        for lab in ("left_hand", "right_hand"):
+            assert r[lab] == "missing" or r[lab] < 25, rows     # never on the other hand (~260 px away)
+    assert all(r[lab] < 2 for r in rows[52:] for lab in LABELS)
+
+
+def test_hand_leaving_is_missing_never_invented_and_comes_back():
+    def left(i):
+        p = lin((420, 320), (700, 320), 10, 25)(i) if i < 25 else (None if i < 35 else lin((700, 320), (420, 320), 35, 50)(i))
+        return None if p is None or p[0] > 680 else p
+    rows, ct = run(MiniScene(left=left, right=lambda i: (220.0, 330.0)), 60)
+    assert all(r["left_hand"] is None for r in rows[25:36])            # out of view: reported missing
+    assert all(r["left_hand"] != "invented" for r in rows)
+    assert all(isinstance(r["left_hand"], float) and r["left_hand"] < 3 for r in rows[42:])
+    assert all(isinstance(r["right_hand"], float) for r in rows[8:])   # the other hand never took its label
+
+
+# --- markers, frames ------------------------------------------------------------------------------
+def test_markers_found_with_ids_and_corners():
+    d = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50)
+    img = np.full((480, 640), 255, np.uint8)
+    img[100:200, 100:200] = cv2.aruco.generateImageMarker(d, 3, 100)
+    img[100:200, 300:400] = cv2.aruco.generateImageMarker(d, 7, 100)
+    found = MarkerDetector().detect(cv2.cvtColor(img, cv2.COLOR_GRAY2BGR))
+    assert [m["id"] for m in found] == [3, 7]
+    assert np.allclose(found[0]["corners"][0], [99.5, 99.5], atol=1.5)
+    with pytest.raises(KagamiError, match="DICT_4X4_50"):
+        MarkerDetector("DICT_NOPE")
+
+
+@pytest.mark.parametrize("image, what", [
+    (np.zeros((480, 640), np.uint8), "shape"),
+    (np.zeros((480, 640, 3), np.float32), "dtype"),
+    (np.zeros((240, 320, 3), np.uint8), "calibration"),
+    (np.zeros((0, 640, 3), np.uint8), "empty"),
+    ("not an image", "array"),
+])
+def test_check_frame_says_what_is_wrong(image, what):
+    with pytest.raises(FrameError, match=what):
+        check_frame(image, scene_camera())
