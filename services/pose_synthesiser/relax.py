@@ -2,23 +2,26 @@
 
 Every link ``(i, j)`` of rest length ``r_ij`` is a stiff spring.  One sweep:
 
-1. gravity: every free joint moves ``p_k += g * Δg`` (``g = (0, 0, -1)``, equation 2);
-2. springs: ``d = p_i - p_j``, ``f = d/|d| * (|d| - r_ij) * K``, ``p_i -= f*Δf``, ``p_j += f*Δf``
-   (equation 1 with the corrected signs of DESIGN §1.3), for all links at once (Jacobi, averaged
-   over the constraints meeting at a joint, over-relaxed);
-3. the other constraints of the same loop: braces that keep the shoulder girdle and the torso
-   roughly rigid and upright (soft springs between torso joints), the torso as a solid the elbows
-   and free hands cannot enter, an elbow that does not bend backwards, a soft pull toward
-   unreachable targets, and a weak prior facing the user toward the reference direction;
-4. pinned joints (the measured ones: head from the face, the hands, the pelvis of a seated user)
-   keep their measurement: their inverse mass is zero, so no spring moves them.
+1. gravity (equation 2): every free joint moves ``p_k += g * Δg`` (``g = (0, 0, -1)``; an elbow's
+   weight leans a little outward and back, so a relaxed arm hangs slightly abducted);
+2. springs (equation 1, with the corrected signs of DESIGN §1.3): ``d = p_i - p_j``,
+   ``f = d/|d| * (|d| - r_ij) * K``, ``p_i -= f*Δf``, ``p_j += f*Δf`` — all links at once (Jacobi:
+   each joint takes the mean of its links' corrections, over-relaxed; torso joints are heavy);
+3. the other constraints of the same loop: a soft pull toward unreachable targets; the torso as a
+   solid body (its joints re-placed rigidly each sweep, hinged at the pinned pelvis or hanging
+   from the head, its yaw following the shoulder line and weakly drawn toward the way the user
+   faces); the torso as a solid the elbows and free hands cannot enter; an elbow that does not
+   bend backwards nor fold straight across the body;
+4. pinned joints (the measured ones) keep their measurement: their inverse mass is zero.
 
-Sweeps repeat until the pose has settled (the largest joint motion in a sweep is under
-``settle_m``) or a cap (iterations or time).  A final projection without gravity then brings every
-link within ``tolerance_m``; should it fail (inconsistent pins), a tree pass from the pelvis sets
-every length exactly, so no link is ever off by more than the tolerance.
+Sweeps repeat until the pose has settled (the largest joint motion of a sweep is under
+``settle_m``) or a cap (iterations or time).  A final projection without gravity then sets every
+link to its length (the torso placed rigidly, each elbow onto the nearest point of the circle its
+two links allow), so no link is ever off by more than ``tolerance_m``.
 
 Arrays: a pose is (N, 3) float64, metres, world frame (+Z up); joint order is the skeleton's.
+The constraints touch 2-6 joints each, so they are written on plain floats: for so few points,
+scalar Python is several times faster than numpy calls on tiny arrays (call overhead dominates).
 """
 from __future__ import annotations
 
@@ -34,21 +37,23 @@ from .skeleton import Skeleton
 log = logging.getLogger(__name__)
 
 GRAVITY = np.array([0.0, 0.0, -1.0])
-_TORSO = ("pelvis", "spine", "neck", "head", "left_shoulder", "right_shoulder")
-# Soft braces between torso joints, with the stiffness group they belong to.
-_GIRDLE = (("left_shoulder", "right_shoulder"), ("left_shoulder", "spine"), ("right_shoulder", "spine"),
-           ("left_shoulder", "head"), ("right_shoulder", "head"))
-_BEND = (("pelvis", "neck"), ("spine", "head"))
+TORSO = ("pelvis", "spine", "neck", "head", "left_shoulder", "right_shoulder")
 
 
 @dataclasses.dataclass
 class RelaxParams:
     """Solver settings (lengths in metres, steps per sweep).
 
-    gravity_step: Δg, how far gravity moves a free arm joint per sweep (torso joints move
-        ``torso_gravity`` times that).
-    stiffness: K·Δf as the fraction of a link's length error corrected per sweep (0, 1].
-    over_relax: factor on the averaged Jacobi correction (1 = plain averaging, < 2).
+    gravity_step: Δg, how far gravity moves a free joint per sweep.
+    stiffness: K·Δf as the fraction of a link's length error corrected per sweep, (0, 1].
+    over_relax: factor on the averaged Jacobi correction (1 = plain averaging; < 2).
+    torso_inverse_mass: how far the arms' springs move torso joints, relative to arm joints.
+    facing_stiffness: fraction per sweep by which the torso's yaw returns to ``forward_ref``.
+    elbow_out, elbow_back: the elbow's weight direction leans this much outward and back.
+    elbow_cone, inward_cone: cosines beyond which an elbow bending toward forward-up (backwards)
+        or straight inward across the body is reflected to the natural side.
+    soft_pull: fraction per sweep by which a soft (unreachable) target pulls its joint.
+    settle_m: the loop stops once no joint moved more than this in a sweep.
     """
 
     max_iterations: int = 200
@@ -56,35 +61,27 @@ class RelaxParams:
     settle_m: float = 0.0003
     gravity_step: float = 0.01
     stiffness: float = 1.0
-    over_relax: float = 1.6
-    girdle_stiffness: float = 0.8
-    bend_stiffness: float = 0.3
-    torso_gravity: float = 0.2
+    over_relax: float = 1.5
     torso_inverse_mass: float = 0.25
-    facing_stiffness: float = 0.05
-    soft_pull: float = 0.5
+    facing_stiffness: float = 0.1
+    elbow_out: float = 0.35
+    elbow_back: float = 0.15
     elbow_cone: float = 0.5
-    projection_iterations: int = 60
-    constraint_every: int = 1
+    inward_cone: float = 0.85
+    soft_pull: float = 0.5
     time_cap_s: float = 0.02
 
 
 @dataclasses.dataclass
 class RelaxResult:
     pose: np.ndarray          # (N, 3) metres
-    iterations: int           # sweeps used, gravity loop + final projection
-    residual_m: float         # largest |link length - r| after the solve
-    converged: bool           # settled and within tolerance without the tree fallback
+    iterations: int           # gravity sweeps used
+    residual_m: float         # largest |link length - r| after the final projection
+    converged: bool           # settled before the caps and within tolerance
     settled: bool
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
-    n = np.sqrt(np.einsum("...i,...i->...", v, v))[..., None]
-    return v / np.maximum(n, 1e-12)
-
-
-# Three-vector helpers on plain floats: for the 2-4 points the constraints touch, scalar Python is
-# several times faster than numpy calls on tiny arrays (the hot loop's cost is call overhead).
+# --- three-vector helpers on plain floats ------------------------------------------------------
 def _sub(u, v):
     return (u[0] - v[0], u[1] - v[1], u[2] - v[2])
 
@@ -102,13 +99,36 @@ def _norm(u):
     return (u[0] / n, u[1] / n, u[2] / n) if n > 1e-12 else (0.0, 0.0, 0.0)
 
 
-def body_frame(pelvis, neck, forward_ref) -> tuple:
-    """Rows (left, forward = left x up, up) of a torso from ``pelvis`` to ``neck`` (3-sequences, metres),
-    its yaw from ``forward_ref`` (the way the user faces, 3-sequence); unit 3-tuples."""
-    up = _norm(_sub(neck, pelvis))
-    left = _norm(_cross(up, forward_ref))
-    if left == (0.0, 0.0, 0.0):                    # facing straight up or down: any left will do
-        left = _norm(_cross(up, (0.0, -1.0, 0.0) if abs(up[1]) < 0.9 else (1.0, 0.0, 0.0)))
+def _perp(v, axis):
+    t = _dot(v, axis)
+    return (v[0] - t * axis[0], v[1] - t * axis[1], v[2] - t * axis[2])
+
+
+def _comb(o, *terms):
+    """o + sum(k * v for k, v in terms), a 3-list."""
+    x, y, z = o
+    for k, v in terms:
+        x, y, z = x + k * v[0], y + k * v[1], z + k * v[2]
+    return [x, y, z]
+
+
+def body_frame(pelvis, top, forward_ref, left_hint=None, k_ref: float = 1.0) -> tuple:
+    """Rows (left, forward = left x up, up) of a torso whose axis runs ``pelvis`` -> ``top``.
+
+    Its left is ``left_hint`` (e.g. the shoulder line) made orthogonal to the axis, blended by
+    ``k_ref`` with the left of a user facing ``forward_ref``; unit 3-tuples.
+    """
+    up = _norm(_sub(top, pelvis))
+    ref = _norm(_cross(up, forward_ref))
+    if ref == (0.0, 0.0, 0.0):                      # facing straight up or down: any left will do
+        ref = _norm(_cross(up, (0.0, -1.0, 0.0) if abs(up[1]) < 0.9 else (1.0, 0.0, 0.0)))
+    left = ref
+    if left_hint is not None and k_ref < 1.0:
+        hint = _norm(_perp(left_hint, up))
+        if hint != (0.0, 0.0, 0.0):
+            left = _norm(_comb((0.0, 0.0, 0.0), (1.0 - k_ref, hint), (k_ref, ref)))
+            if left == (0.0, 0.0, 0.0):
+                left = ref
     return left, _cross(left, up), up
 
 
@@ -116,81 +136,71 @@ class Relaxer:
     """The relaxation for one skeleton; :meth:`solve` is called once per frame, warm-started."""
 
     def __init__(self, skeleton: Skeleton, params: RelaxParams | None = None):
-        self.sk = skeleton
+        self.sk = sk = skeleton
         self.p = params or RelaxParams()
-        ix = skeleton.index
-        self.ix = ix
-        n = skeleton.n_joints
-        rest = skeleton.rest
-        pairs = [(int(a), int(b)) for a, b in zip(skeleton.link_a, skeleton.link_b)]
-        k = [self.p.stiffness] * len(pairs)
-        for group, stiff in ((_GIRDLE, self.p.girdle_stiffness), (_BEND, self.p.bend_stiffness)):
-            for a, b in group:
-                pairs.append((ix[a], ix[b]))
-                k.append(stiff)
-        self.a = np.array([p[0] for p in pairs])
-        self.b = np.array([p[1] for p in pairs])
-        self.r = np.linalg.norm(rest[self.a] - rest[self.b], axis=1)
-        self.r[: len(skeleton.lengths)] = skeleton.lengths
-        self.k = np.array(k)
-        self.n_links = len(skeleton.lengths)
-        self.D = np.zeros((len(pairs), n))
-        self.D[np.arange(len(pairs)), self.a] = 1.0
-        self.D[np.arange(len(pairs)), self.b] = -1.0
-        self.torso = np.array([ix[j] for j in _TORSO])
+        self.ix = ix = sk.index
+        n = sk.n_joints
+        self.a, self.b, self.r = sk.link_a, sk.link_b, sk.lengths
+        self.D = np.zeros((len(self.a), n))
+        self.D[np.arange(len(self.a)), self.a] = 1.0
+        self.D[np.arange(len(self.a)), self.b] = -1.0
         self.inv_mass = np.ones(n)
+        self.torso = [ix[j] for j in TORSO]
         self.inv_mass[self.torso] = self.p.torso_inverse_mass
-        self.grav_w = np.ones(n)
-        self.grav_w[self.torso] = self.p.torso_gravity
-        self.sides = {s: (ix[f"{s}_shoulder"], ix[f"{s}_elbow"], ix[f"{s}_hand"]) for s in ("left", "right")}
-        self.shoulders = np.array([v[0] for v in self.sides.values()])
-        self.elbows = np.array([v[1] for v in self.sides.values()])
-        self.hands = np.array([v[2] for v in self.sides.values()])
-        self.colliders = np.concatenate([self.elbows, self.hands])
-        self._side_sign = np.array([1.0, -1.0, 1.0, -1.0])       # left is +x in the body frame
-        body = skeleton.body
-        self.torso_ab = np.array([body.get("torso_half_width", 0.17 * skeleton.scale),
-                                  body.get("torso_half_depth", 0.11 * skeleton.scale)])
-        # rest shoulder offsets from the neck in the rest body frame (left, forward, up)
-        f0 = np.array(body_frame(rest[ix["pelvis"]], rest[ix["neck"]], (0.0, -1.0, 0.0)))
-        self.shoulder_rest = (rest[self.shoulders] - rest[ix["neck"]]) @ f0.T
-        self._pel, self._neck = ix["pelvis"], ix["neck"]
+        self._pel, self._head, self._neck = ix["pelvis"], ix["head"], ix["neck"]
+        self._ls, self._rs = ix["left_shoulder"], ix["right_shoulder"]
+        link = {name: i for i, name in enumerate(sk.links)}
+        self.arms = []
+        for side, sign in (("left", 1.0), ("right", -1.0)):
+            s, e, h = (ix[f"{side}_{j}"] for j in ("shoulder", "elbow", "hand"))
+            l1 = float(sk.lengths[link[f"{side}_shoulder-{side}_elbow"]])
+            l2 = float(sk.lengths[link[f"{side}_elbow-{side}_hand"]])
+            self.arms.append((s, e, h, l1, l2, sign))
+        self.elbows = [arm[1] for arm in self.arms]
+        body = sk.body
+        self.torso_ab = (float(body.get("torso_half_width", 0.17 * sk.scale)),
+                         float(body.get("torso_half_depth", 0.11 * sk.scale)))
+        rest = sk.rest.tolist()
+        self.torso_height = math.dist(rest[self._head], rest[self._pel])
+        f0 = body_frame(rest[self._pel], rest[self._head], (0.0, -1.0, 0.0), _sub(rest[self._ls], rest[self._rs]), 0.0)
+        self.torso_off = {j: tuple(_dot(_sub(rest[j], rest[self._pel]), f) for f in f0) for j in self.torso}
         self._cache: dict = {}
 
-    # --- per-pin-mask matrices ---------------------------------------------------------------
-    def _matrices(self, pinned: np.ndarray, links_only: bool = False
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(N, M) correction matrix G (d -> joint moves), (N, 3) gravity step, (N,) free mask."""
-        key = (pinned.tobytes(), links_only)
+    def _matrices(self, pinned: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(N, L) correction matrix G (link vectors -> joint moves), (N, 3) gravity step, (N,) free."""
+        key = pinned.tobytes()
         hit = self._cache.get(key)
-        if hit is not None:
-            return hit
-        m = self.n_links if links_only else len(self.a)
-        a, b, k = self.a[:m], self.b[:m], self.k[:m]
-        w = np.where(pinned, 0.0, self.inv_mass)
-        wa, wb = w[a], w[b]
-        tot = np.maximum(wa + wb, 1e-12)
-        ca, cb = -k * wa / tot, k * wb / tot
-        count = np.zeros(len(w))
-        np.add.at(count, a, wa > 0)
-        np.add.at(count, b, wb > 0)
-        scale = self.p.over_relax / np.maximum(count, 1.0)
-        G = np.zeros((len(w), m))
-        G[a, np.arange(m)] += ca * scale[a]
-        G[b, np.arange(m)] += cb * scale[b]
-        grav = (GRAVITY[None, :] * (self.p.gravity_step * self.grav_w * (~pinned))[:, None])
-        hit = (G, grav, w > 0)
-        self._cache[key] = hit
+        if hit is None:
+            w = np.where(pinned, 0.0, self.inv_mass)
+            wa, wb = w[self.a], w[self.b]
+            tot = np.maximum(wa + wb, 1e-12)
+            count = np.zeros(len(w))
+            np.add.at(count, self.a, wa > 0)
+            np.add.at(count, self.b, wb > 0)
+            scale = self.p.over_relax / np.maximum(count, 1.0)
+            m = np.arange(len(self.a))
+            G = np.zeros((len(w), len(self.a)))
+            G[self.a, m] -= self.p.stiffness * wa / tot * scale[self.a]
+            G[self.b, m] += self.p.stiffness * wb / tot * scale[self.b]
+            grav = GRAVITY[None, :] * (self.p.gravity_step * (~pinned))[:, None]
+            hit = self._cache[key] = (G, grav, ~pinned)
         return hit
 
-    # --- constraints (scalar code on the few joints they touch; P is modified in place) -------
-    def _constraints(self, P: np.ndarray, fwd, free: np.ndarray) -> None:
-        """Torso collision, elbow hinge and the facing prior, on the current pose."""
-        Q = P.tolist()
-        frame = body_frame(Q[self._pel], Q[self._neck], fwd)
-        self._collide_torso(P, Q, frame, free)
-        self._elbow_hinge(P, Q, frame, free)
-        self._facing(P, Q, frame, free)
+    # --- constraints (P is modified in place; Q is P as nested lists) ------------------------
+    def _place_torso(self, P, Q, fwd, k_ref: float, pinned) -> tuple:
+        """Re-place the torso joints rigidly: axis pelvis -> head, yaw from the shoulder line
+        (blended by ``k_ref`` toward facing ``fwd``); hinged at the pelvis when it is pinned (or
+        the head is not), else hanging from the head.  Returns the body frame."""
+        frame = body_frame(Q[self._pel], Q[self._head], fwd, _sub(Q[self._ls], Q[self._rs]), k_ref)
+        if pinned[self._pel] or not pinned[self._head]:
+            origin = Q[self._pel]
+        else:
+            origin = _comb(Q[self._head], (-self.torso_height, frame[2]))
+        for j, (x, y, z) in self.torso_off.items():
+            if not pinned[j]:
+                Q[j] = _comb(origin, (x, frame[0]), (y, frame[1]), (z, frame[2]))
+                P[j] = Q[j]
+        return frame
 
     def _collide_torso(self, P, Q, frame, free) -> None:
         """Push elbows and free hands out of the torso: an elliptic cylinder from pelvis to neck,
@@ -199,57 +209,62 @@ class Relaxer:
         pel = Q[self._pel]
         height = _dot(_sub(Q[self._neck], pel), up)
         A, B = self.torso_ab
-        for j, sign in zip(self.colliders.tolist(), self._side_sign.tolist()):
-            if not free[j]:
-                continue
-            rel = _sub(Q[j], pel)
-            x, y, z = _dot(rel, left), _dot(rel, fwd), _dot(rel, up)
-            if not 0.0 < z < height:
-                continue
-            e = (x / A) ** 2 + (y / B) ** 2
-            if e >= 1.0:
-                continue
-            if e < 1e-8:                              # on the axis: out to its own side
-                x, y, e = sign * 1e-3, 0.0, (1e-3 / A) ** 2
-            f = 1.0 / math.sqrt(e)
-            x, y = x * f, y * f
-            Q[j] = [pel[i] + x * left[i] + y * fwd[i] + z * up[i] for i in range(3)]
-            P[j] = Q[j]
+        for _, e, h, _, _, sign in self.arms:
+            for j in (e, h):
+                if not free[j]:
+                    continue
+                rel = _sub(Q[j], pel)
+                x, y, z = _dot(rel, left), _dot(rel, fwd), _dot(rel, up)
+                e2 = (x / A) ** 2 + (y / B) ** 2
+                if not 0.0 < z < height or e2 >= 1.0:
+                    continue
+                if e2 < 1e-8:                        # on the axis: out to its own side
+                    x, y, e2 = sign * 1e-3, 0.0, (1e-3 / A) ** 2
+                f = 1.0 / math.sqrt(e2)
+                Q[j] = _comb(pel, (x * f, left), (y * f, fwd), (z, up))
+                P[j] = Q[j]
 
     def _elbow_hinge(self, P, Q, frame, free) -> None:
         """An elbow may not bend backwards: its offset from the shoulder-hand line may not point
-        toward the body's forward-up beyond ``elbow_cone`` (cosine); if it does, it is reflected
-        about the plane through that line (lengths unchanged)."""
-        n = _norm(tuple(frame[1][i] + frame[2][i] for i in range(3)))
-        for s, e, h in self.sides.values():
+        toward the body's forward-up beyond ``elbow_cone`` (cosine), nor straight inward across
+        the body beyond ``inward_cone``; such an offset is reflected about the plane through the
+        line (link lengths unchanged)."""
+        n = _norm(_comb(frame[1], (1.0, frame[2])))
+        for s, e, h, _, _, sign in self.arms:
             if not free[e]:
                 continue
             axis = _norm(_sub(Q[h], Q[s]))
             off = _sub(Q[e], Q[s])
-            t = _dot(off, axis)
-            perp = tuple(off[i] - t * axis[i] for i in range(3))
-            un = _dot(n, axis)
-            n_p = _norm(tuple(n[i] - un * axis[i] for i in range(3)))
-            along = _dot(perp, n_p)
-            if along > self.p.elbow_cone * math.sqrt(_dot(perp, perp)):
-                Q[e] = [Q[e][i] - 2.0 * along * n_p[i] for i in range(3)]
+            perp = _perp(off, axis)
+            plen = math.sqrt(_dot(perp, perp))
+            moved = False
+            for direction, cone in ((n, self.p.elbow_cone), ((-sign * frame[0][0], -sign * frame[0][1],
+                                                              -sign * frame[0][2]), self.p.inward_cone)):
+                d_p = _norm(_perp(direction, axis))
+                along = _dot(perp, d_p)
+                if along > cone * plen:
+                    perp = tuple(_comb(perp, (-2.0 * along, d_p)))
+                    moved = True
+            if moved:
+                Q[e] = _comb(Q[s], (_dot(off, axis), axis), (1.0, perp))
                 P[e] = Q[e]
 
-    def _facing(self, P, Q, frame, free) -> None:
-        """Pull the shoulders weakly toward their rest place in the body frame (yaw and shrug prior)."""
-        k = self.p.facing_stiffness
-        neck = Q[self._neck]
-        for j, (a, b, c) in zip(self.shoulders.tolist(), self.shoulder_rest.tolist()):
-            if free[j]:
-                want = [neck[i] + a * frame[0][i] + b * frame[1][i] + c * frame[2][i] for i in range(3)]
-                P[j] = [Q[j][i] + k * (want[i] - Q[j][i]) for i in range(3)]
+    def _elbow_gravity(self, grav: np.ndarray, frame, free) -> np.ndarray:
+        """The gravity step with each free elbow's weight leaning outward and back."""
+        grav = grav.copy()
+        for _, e, _, _, _, sign in self.arms:
+            if free[e]:
+                g = _comb(tuple(GRAVITY), (self.p.elbow_out * sign, frame[0]), (-self.p.elbow_back, frame[1]))
+                grav[e] = np.array(g) * (self.p.gravity_step / math.sqrt(_dot(g, g)))
+        return grav
 
     # --- the solve ---------------------------------------------------------------------------
     def solve(self, init: np.ndarray, pins: dict[int, np.ndarray], soft: dict[int, np.ndarray] | None = None,
-              forward_ref: np.ndarray | None = None) -> RelaxResult:
-        """Relax from ``init`` (N, 3) with ``pins`` {joint index: (3,)} held and ``soft`` targets pulled.
+              forward_ref=None) -> RelaxResult:
+        """Relax from ``init`` (N, 3) with ``pins`` {joint index: (3,)} held, ``soft`` targets pulled.
 
-        ``forward_ref`` (3,): the direction the user faces (default -Y).
+        ``forward_ref`` (3,): the way the user faces (default -Y).  A pinned head of a seated user
+        (pinned pelvis) is first moved onto the sphere the rigid torso allows around the pelvis.
         """
         p = self.p
         t_end = time.perf_counter() + p.time_cap_s
@@ -259,62 +274,70 @@ class Relaxer:
         for j, x in pins.items():
             P[j] = x
             pinned[j] = True
+        if pinned[self._pel] and pinned[self._head]:
+            d = P[self._head] - P[self._pel]
+            n = float(np.linalg.norm(d))
+            P[self._head] = P[self._pel] + (d / n if n > 1e-9 else np.array([0.0, 0.0, 1.0])) * self.torso_height
         soft = soft or {}
         s_idx = np.array(list(soft), dtype=int)
         s_pos = np.array([soft[j] for j in s_idx]).reshape(-1, 3)
-        G, grav, free = self._matrices(pinned)
+        G, grav0, free = self._matrices(pinned)
+        free_l = free.tolist()
         D, r = self.D, self.r
+        Q = P.tolist()
+        frame = self._place_torso(P, Q, fwd, 0.0, pinned)
         settled = False
         it = 0
         while it < p.max_iterations:
             it += 1
             prev = P.copy()
-            P += grav
+            P += self._elbow_gravity(grav0, frame, free_l)
             if len(s_idx):
                 P[s_idx] += p.soft_pull * (s_pos - P[s_idx])
             d = D @ P
             length = np.sqrt(np.einsum("ij,ij->i", d, d))
             P += G @ (d * ((length - r) / np.maximum(length, 1e-12))[:, None])
-            if (it % p.constraint_every) == 0:
-                self._constraints(P, fwd, free)
-            motion = np.abs(P - prev).max()
-            if motion < p.settle_m:
+            Q = P.tolist()
+            frame = self._place_torso(P, Q, fwd, p.facing_stiffness, pinned)
+            self._collide_torso(P, Q, frame, free_l)
+            self._elbow_hinge(P, Q, frame, free_l)
+            if np.abs(P - prev).max() < p.settle_m:
                 settled = True
                 break
             if (it & 7) == 0 and time.perf_counter() > t_end:
                 break
-        P, extra, residual = self.project(P, pinned, t_end)
-        it += extra
-        converged = settled and residual <= p.tolerance_m
-        if residual > p.tolerance_m or not np.all(np.isfinite(P)):
-            P = self.tree_fix(P)
-            residual = float(np.abs(self.sk.link_errors(P)).max())
-        return RelaxResult(P, it, residual, converged, settled)
+        P = self.project(P, pinned, fwd)
+        residual = float(np.abs(self.sk.link_errors(P)).max())
+        return RelaxResult(P, it, residual, settled and residual <= p.tolerance_m, settled)
 
-    def project(self, P: np.ndarray, pinned: np.ndarray, t_end: float) -> tuple[np.ndarray, int, float]:
-        """Spring sweeps on the links only (no gravity, no braces) until every link is within tolerance."""
-        Gl, _, free = self._matrices(pinned, links_only=True)
-        n = self.n_links
-        D, r = self.D[:n], self.r[:n]
-        for i in range(self.p.projection_iterations + 1):
-            d = D @ P
-            length = np.sqrt(np.einsum("ij,ij->i", d, d))
-            err = length - r
-            residual = float(np.abs(err).max())
-            if residual <= self.p.tolerance_m * 0.5 or i == self.p.projection_iterations:
-                break
-            if (i & 7) == 7 and time.perf_counter() > t_end:
-                break
-            P += Gl @ (d * (err / np.maximum(length, 1e-12))[:, None])
-        return P, i, residual
-
-    def tree_fix(self, P: np.ndarray) -> np.ndarray:
-        """Set every link to its exact length, walking the tree from the root (links are parent-first)."""
+    def project(self, P: np.ndarray, pinned: np.ndarray, fwd=(0.0, -1.0, 0.0)) -> np.ndarray:
+        """The final projection (no gravity): the torso placed rigidly, each elbow moved to the
+        nearest point of the circle its two links allow between shoulder and a pinned hand (a free
+        hand follows its forearm).  Every link then has its length to rounding error."""
         P = np.where(np.isfinite(P), P, self.sk.rest)
-        for a, b, r in zip(self.sk.link_a, self.sk.link_b, self.sk.lengths):
-            d = P[b] - P[a]
-            n = float(np.sqrt(d @ d))
-            if n < 1e-9:
-                d, n = self.sk.rest[b] - self.sk.rest[a], float(r)
-            P[b] = P[a] + d * (r / n)
-        return P
+        Q = P.tolist()
+        frame = self._place_torso(P, Q, fwd, 0.0, pinned)
+        for s, e, h, l1, l2, sign in self.arms:
+            S, E, H = Q[s], Q[e], Q[h]
+            v = _sub(H, S)
+            dist = math.sqrt(_dot(v, v))
+            hint = _comb((0.0, 0.0, -1.0), (self.p.elbow_out * sign, frame[0]), (-self.p.elbow_back, frame[1]))
+            if not pinned[h] or dist < 1e-9:
+                u = _norm(_sub(E, S)) if _sub(E, S) != (0.0, 0.0, 0.0) else _norm(hint)
+                E = _comb(S, (l1, u))
+                w = _norm(_sub(H, E)) if _sub(H, E) != (0.0, 0.0, 0.0) else _norm(hint)
+                H = _comb(E, (l2, w))
+            else:
+                axis = (v[0] / dist, v[1] / dist, v[2] / dist)
+                d = min(max(dist, abs(l1 - l2) + 1e-9), (l1 + l2) * (1.0 - 1e-12))
+                H = _comb(S, (d, axis))                    # moved only if it was out of reach
+                x = (d * d + l1 * l1 - l2 * l2) / (2.0 * d)
+                rad = math.sqrt(max(l1 * l1 - x * x, 0.0))
+                w = _norm(_perp(_sub(E, S), axis))
+                for alt in (hint, (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)):
+                    if w != (0.0, 0.0, 0.0):
+                        break
+                    w = _norm(_perp(alt, axis))
+                E = _comb(S, (x, axis), (rad, w))
+            Q[e], Q[h] = E, H
+        return np.array(Q)

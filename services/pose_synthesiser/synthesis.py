@@ -107,8 +107,6 @@ class PoseSynthesiser:
         self.arm = {h: (ix[h.replace("hand", "shoulder")], ix[h],
                         self.sk.lengths[self.sk.links.index(f"{h.replace('hand', 'shoulder')}-{h.replace('hand', 'elbow')}")],
                         self.sk.lengths[self.sk.links.index(f"{h.replace('hand', 'elbow')}-{h}")]) for h in HANDS}
-        chain = ("pelvis-spine", "spine-neck", "neck-head")
-        self.spine_len = float(sum(self.sk.lengths[self.sk.links.index(c)] for c in chain))
         if old is not None and getattr(self, "pose", None) is not None:
             self.pose = self.pose * (height_m / old.height_m)
 
@@ -155,7 +153,6 @@ class PoseSynthesiser:
         if not np.all(np.isfinite(res.pose)):               # never publish NaN: start again cold
             log.error("relaxation produced a non-finite pose; restarting from the rest pose")
             res = self.relaxer.solve(sk.rest, pins, {})
-            res.pose = self.relaxer.tree_fix(np.where(np.isfinite(res.pose), res.pose, sk.rest))
         for hand in HANDS:
             t = targets.get(hand)
             flags[hand]["reached"] = bool(t is not None and np.linalg.norm(res.pose[ix[hand]] - t)
@@ -164,7 +161,7 @@ class PoseSynthesiser:
         return res, flags, targets
 
     def _head(self, face, t_s, frame, init):
-        """Head pin from the face (or its last place), clamped to the spine's reach from the pelvis."""
+        """Head pin from the face (or its last place); the relaxer puts it where the torso reaches."""
         if face is not None:
             fwd = frame[:, 1].copy()
             fwd[2] = 0.0
@@ -181,14 +178,6 @@ class PoseSynthesiser:
         else:
             head = init[self.ix["head"]]
             flag = {"tracked": False, "holding": False}
-        if self.opts["seated"]:
-            pel = self.sk.rest[self.ix["pelvis"]]
-            d = head - pel
-            n = float(np.linalg.norm(d))
-            lo, hi = 0.6 * self.spine_len, 0.998 * self.spine_len
-            if n > hi or n < lo:
-                d = d / n if n > 1e-9 else np.array([0.0, 0.0, 1.0])
-                head = pel + d * min(max(n, lo), hi)
         return np.array(head, dtype=np.float64), flag
 
     def _hand_target(self, hand, pos, t_s):
@@ -205,7 +194,7 @@ class PoseSynthesiser:
         ix = self.ix
         pel, neck = pose[ix["pelvis"]], pose[ix["neck"]]
         loc = frame.T @ (target - pel)
-        a, b = self.relaxer.torso_ab * 1.02
+        a, b = (v * 1.02 for v in self.relaxer.torso_ab)
         e = (loc[0] / a) ** 2 + (loc[1] / b) ** 2
         if not (0.0 < loc[2] < float(np.dot(neck - pel, frame[:, 2])) and e < 1.0):
             return target, False
