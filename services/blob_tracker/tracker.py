@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from . import appearance
 from .segment import Segmentation
 
 LABELS = ("face", "left_hand", "right_hand")
@@ -74,6 +75,7 @@ class Track:
     border: bool = False
     merged_frames: int = 0
     frames_tracked: int = 0
+    template: appearance.Template | None = None
 
     def lost(self, lost_after: int) -> bool:
         return self.pos is None or self.missing > lost_after
@@ -217,12 +219,13 @@ class LabelTracker:
         return combos[int(np.argmin(total))]
 
     # --- the step -------------------------------------------------------------------------
-    def step(self, seg: Segmentation, gated: bool = True) -> dict:
+    def step(self, seg: Segmentation, gated: bool = True, gray: np.ndarray | None = None) -> dict:
         """Assign this frame's candidates to the labels and update the tracks.
 
         Args:
             seg: the frame's segmentation (candidates in full-res pixels).
             gated: the motion gate is active (static candidates cannot start a hand track).
+            gray: (H, W) uint8 full-res grey frame, for the appearance templates (None: no templates).
         Returns:
             label -> report dict (centroid, area, bbox, orientation_rad, confidence, track_id,
             merged_with) or None when the label is not seen.
@@ -259,14 +262,23 @@ class LabelTracker:
                 tr.merged = False
                 tr.merged_frames = 0
                 conf = (0.9 if not cand.border else 0.5) * (0.7 if was_lost else 1.0)
+                if gray is not None and conf >= 0.8:
+                    tr.template = appearance.grab(gray, seg.labels, cand.index, seg.scale, cand.bbox, new)
                 out[tr.label] = _report(new, cand.area, cand.bbox, cand.orientation_rad, conf, tr.track_id, [])
             else:
-                est = _mean_shift(seg, cand.index, tr.predict(), tr.size)
+                biggest = all(tr.area >= self.tracks[LABELS.index(p)].area for p in partners)
+                est = None
+                if not biggest and gray is not None and tr.template is not None:
+                    found = appearance.locate(gray, tr.template, tr.predict(), 0.5 * float(max(tr.size)) + 8)
+                    est = None if found is None else found[0]
+                if est is None:
+                    est = _mean_shift(seg, cand.index, tr.predict(), tr.size)
+                else:
+                    tr.vel = 0.5 * tr.vel + 0.5 * (est - tr.pos)
                 tr.vel = 0.9 * tr.vel
                 tr.pos = est
                 tr.merged = True
                 tr.merged_frames += 1
-                biggest = all(tr.area >= self.tracks[LABELS.index(p)].area for p in partners)
                 conf = 0.5 if biggest else 0.25
                 w, h = tr.size
                 box = (int(round(est[0] - w / 2)), int(round(est[1] - h / 2)), int(w), int(h))
