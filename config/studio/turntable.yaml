@@ -1,0 +1,32 @@
+# The turntable scene (DESIGN §7, paper §3.3): both hands hold the marker panel (config/panel.yaml)
+# in front of the chest, facing the cameras, and turn it like a steering wheel by +-60 degrees
+# about its normal.  Panel keys: position (centre, metres), angle (deg about the normal, panel.yaml
+# convention), tilt (deg the normal leans back up toward the cameras).  Hands are placed in the
+# panel's frame, gripping its short edges from behind.  Conventions: see tea.yaml.
+name: turntable
+duration_s: 24.0
+
+objects:
+  turntable: {position: [0.0, -0.75, 0.72], radius: 0.15, note: "the virtual disk the panel turns"}
+  panel_rest: [0.0, -0.40, 0.84]
+
+keys:
+  - {t: 0.0, phase: rest, torso: {lean: 8, turn: 0, tilt: 0}, head: {yaw: 0, pitch: 12},
+     panel: {position: [0.0, -0.40, 0.86], angle: 0, tilt: 40},
+     left: {from: panel, at: [0.14, 0.0, -0.015], palm: [-1, 0, 0], palm_from: panel},
+     right: {from: panel, at: [-0.14, 0.0, -0.015], palm: [1, 0, 0], palm_from: panel}}
+  - {t: 1.5, phase: raise}
+  - {t: 3.0, phase: hold, panel: {position: [0.0, -0.36, 0.98], tilt: 20}, head: {pitch: 8}}
+  - {t: 4.0, phase: turn_left}
+  - {t: 6.0, phase: hold, panel: {angle: 60}, torso: {tilt: 3}}
+  - {t: 7.0, phase: turn_right}
+  - {t: 10.0, phase: hold, panel: {angle: -60}, torso: {tilt: -3}}
+  - {t: 11.0, phase: turn_left}
+  - {t: 12.5, phase: hold, panel: {angle: 30}, torso: {tilt: 1}}
+  - {t: 13.5, phase: turn_right}
+  - {t: 15.0, phase: hold, panel: {angle: -30}, torso: {tilt: -1}}
+  - {t: 16.0, phase: turn_left}
+  - {t: 17.5, phase: hold, panel: {angle: 0}, torso: {tilt: 0}}
+  - {t: 19.0, phase: lower}
+  - {t: 20.5, phase: rest, panel: {position: [0.0, -0.40, 0.86], tilt: 40}, head: {pitch: 12}}
+  - {t: 24.0}
