@@ -64,7 +64,7 @@ class RelaxParams:
     over_relax: float = 1.5
     torso_inverse_mass: float = 0.25
     facing_stiffness: float = 0.1
-    elbow_out: float = 0.35
+    elbow_out: float = 0.2
     elbow_back: float = 0.15
     elbow_cone: float = 0.5
     inward_cone: float = 0.85

@@ -133,7 +133,18 @@ def load(path: str | Path | None = None, height_m: float | None = None) -> Skele
     if bad.any():
         log.warning("%s: rest pose disagrees with link lengths for %s", path,
                     [sk.links[i] for i in np.flatnonzero(bad)])
+    sk.rest = _true_up(rest, sk.link_a, sk.link_b, sk.lengths)
     return sk.scaled(height_m) if height_m is not None else sk
+
+
+def _true_up(rest: np.ndarray, a: np.ndarray, b: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """The rest pose with every link at its configured length: walking the links (listed parent
+    first), each child keeps its rest direction from its parent."""
+    out = rest.copy()
+    for i, j, length in zip(a, b, lengths):
+        d = rest[j] - rest[i]
+        out[j] = out[i] + d * (length / max(float(np.linalg.norm(d)), 1e-12))
+    return out
 
 
 class HeightEstimator:

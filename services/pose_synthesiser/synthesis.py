@@ -41,8 +41,15 @@ DEFAULTS = {
     "stiffness": 1.0,          # K·Δf, fraction of a link's error corrected per sweep
     "time_cap_s": 0.02,        # the solve never takes longer than this
     "reach_tol_m": 0.01,       # a hand within this of its target has reached it
+    "face_heading": "pelvis",  # how the face's look direction is estimated: pelvis | torso
+    "torso_follows_face": 0.4, # the torso's yaw prior turns this fraction of the face's heading
     "skeleton": None,          # path of a skeleton file; None: config/skeleton.yaml
 }
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return v / n if n > 1e-12 else np.array([0.0, -1.0, 0.0])
 
 
 def parse_points(points) -> dict[str, np.ndarray | None]:
@@ -96,6 +103,9 @@ class PoseSynthesiser:
         self.pose: np.ndarray | None = None
         self.last_seen: dict[str, tuple[float, np.ndarray]] = {}
         self.problems: list[str] = []
+        self.heading = np.array([0.0, -1.0, 0.0])
+        if opts["face_heading"] not in ("pelvis", "torso"):
+            raise ConfigError(f"face_heading {opts['face_heading']!r}: use 'pelvis' or 'torso'")
 
     def _rescale(self, height_m: float) -> None:
         old = getattr(self, "sk", None)
@@ -149,7 +159,9 @@ class PoseSynthesiser:
                 soft[j] = init[shoulder] + u * float(np.clip(dist, abs(l1 - l2) + 0.01, (l1 + l2) * 0.995))
             else:
                 pins[j] = target
-        res = self.relaxer.solve(init, pins, soft)
+        k = float(self.opts["torso_follows_face"])
+        facing = _unit(np.array([0.0, -1.0, 0.0]) * (1.0 - k) + self.heading * k)
+        res = self.relaxer.solve(init, pins, soft, forward_ref=facing)
         if not np.all(np.isfinite(res.pose)):               # never publish NaN: start again cold
             log.error("relaxation produced a non-finite pose; restarting from the rest pose")
             res = self.relaxer.solve(sk.rest, pins, {})
@@ -160,13 +172,27 @@ class PoseSynthesiser:
         self.pose = res.pose
         return res, flags, targets
 
+    def _heading(self, face, frame, init) -> np.ndarray:
+        """(3,) horizontal unit vector: the way the face looks.
+
+        ``face_heading: pelvis`` takes the horizontal direction from the pelvis to the face (a
+        seated user's face sits in front of and above the pelvis, so this turns with the head);
+        ``torso`` takes the previous frame's torso forward (from its shoulder line).
+        """
+        fwd = frame[:, 1].copy()
+        if self.opts["face_heading"] == "pelvis":
+            v = face - init[self.ix["pelvis"]]
+            if np.hypot(v[0], v[1]) > 0.03:
+                fwd = v
+        fwd[2] = 0.0
+        n = float(np.linalg.norm(fwd))
+        return fwd / n if n > 1e-6 else np.array([0.0, -1.0, 0.0])
+
     def _head(self, face, t_s, frame, init):
         """Head pin from the face (or its last place); the relaxer puts it where the torso reaches."""
         if face is not None:
-            fwd = frame[:, 1].copy()
-            fwd[2] = 0.0
-            n = float(np.linalg.norm(fwd))
-            fwd = fwd / n if n > 1e-6 else np.array([0.0, -1.0, 0.0])
+            fwd = self._heading(face, frame, init)
+            self.heading = fwd
             left = np.array([-fwd[1], fwd[0], 0.0])             # up x forward
             off = self.sk.offsets["face"][1]
             head = face - (off[0] * left + off[1] * fwd + off[2] * np.array([0.0, 0.0, 1.0]))
