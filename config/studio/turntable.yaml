@@ -16,7 +16,7 @@ keys:
      left: {from: panel, at: [0.14, 0.0, -0.015], palm: [-1, 0, 0], palm_from: panel},
      right: {from: panel, at: [-0.14, 0.0, -0.015], palm: [1, 0, 0], palm_from: panel}}
   - {t: 1.5, phase: raise}
-  - {t: 3.0, phase: hold, panel: {position: [0.0, -0.36, 0.98], tilt: 20}, head: {pitch: 8}}
+  - {t: 3.0, phase: hold, panel: {position: [0.0, -0.40, 0.93], tilt: 30}, head: {pitch: 10}}
   - {t: 4.0, phase: turn_left}
   - {t: 6.0, phase: hold, panel: {angle: 60}, torso: {tilt: 3}}
   - {t: 7.0, phase: turn_right}
