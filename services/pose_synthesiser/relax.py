@@ -54,6 +54,7 @@ class RelaxParams:
         or straight inward across the body is reflected to the natural side.
     soft_pull: fraction per sweep by which a soft (unreachable) target pulls its joint.
     settle_m: the loop stops once no joint moved more than this in a sweep.
+    final_projection: set every length exactly at the end (off only to test the loop alone).
     """
 
     max_iterations: int = 200
@@ -70,6 +71,7 @@ class RelaxParams:
     inward_cone: float = 0.85
     soft_pull: float = 0.5
     time_cap_s: float = 0.02
+    final_projection: bool = True
 
 
 @dataclasses.dataclass
@@ -306,7 +308,8 @@ class Relaxer:
                 break
             if (it & 7) == 0 and time.perf_counter() > t_end:
                 break
-        P = self.project(P, pinned, fwd)
+        if p.final_projection:
+            P = self.project(P, pinned, fwd)
         residual = float(np.abs(self.sk.link_errors(P)).max())
         return RelaxResult(P, it, residual, settled and residual <= p.tolerance_m, settled)
 

@@ -7,8 +7,9 @@ One :meth:`PoseSynthesiser.step` per ``effectors`` or ``targets`` message:
 3. pins: the head from the face (face = head + body-frame offset, the body's yaw taken from the
    previous frame's shoulder line), the pelvis of a seated user, each seen hand at its point;
    a hand not seen holds its last place for ``hold_s``, then hangs free under gravity; a hand
-   target inside the torso is moved to the torso's surface; a target beyond reach (or too close to
-   the shoulder to fold onto) becomes a soft pull, so the arm stretches toward it;
+   target inside the torso is moved to the torso's surface; for a target beyond reach (or too
+   close to the shoulder to fold onto) the arm stretches toward it, the hand pinned at the nearest
+   point it reaches (flagged not reached);
 4. relax (warm-started from the previous frame), fit the body parts, carry the finger postures.
 
 No input makes it raise anything but :class:`MessageError` (a malformed message), and nothing it
@@ -138,7 +139,6 @@ class PoseSynthesiser:
         init = self.pose if (warm and self.pose is not None) else sk.rest
         frame = torso_frame(init, ix)
         pins: dict[int, np.ndarray] = {}
-        soft: dict[int, np.ndarray] = {}
         flags: dict[str, dict] = {}
         if self.opts["seated"]:
             pins[ix["pelvis"]] = sk.rest[ix["pelvis"]]
@@ -153,15 +153,16 @@ class PoseSynthesiser:
             target, inside = self._out_of_torso(target, init, frame)
             shoulder, j, l1, l2 = self.arm[hand]
             dist = float(np.linalg.norm(target - init[shoulder]))
-            if inside or dist > (l1 + l2) * 0.995 or dist < abs(l1 - l2) + 0.01:
-                # out of reach (or too close to fold onto): pull toward the nearest reachable point
-                u = (target - init[shoulder]) / max(dist, 1e-9)
-                soft[j] = init[shoulder] + u * float(np.clip(dist, abs(l1 - l2) + 0.01, (l1 + l2) * 0.995))
-            else:
-                pins[j] = target
+            lo, hi = abs(l1 - l2) + 0.01, (l1 + l2) * 0.99
+            if not lo <= dist <= hi:
+                # out of reach (or too close to fold onto): the arm stretches toward it, the hand
+                # held at the nearest point it reaches along the shoulder -> target line
+                u = (target - init[shoulder]) / max(dist, 1e-9) if dist > 1e-9 else frame[:, 1]
+                target = init[shoulder] + u * float(np.clip(dist, lo, hi))
+            pins[j] = target
         k = float(self.opts["torso_follows_face"])
         facing = _unit(np.array([0.0, -1.0, 0.0]) * (1.0 - k) + self.heading * k)
-        res = self.relaxer.solve(init, pins, soft, forward_ref=facing)
+        res = self.relaxer.solve(init, pins, forward_ref=facing)
         if not np.all(np.isfinite(res.pose)):               # never publish NaN: start again cold
             log.error("relaxation produced a non-finite pose; restarting from the rest pose")
             res = self.relaxer.solve(sk.rest, pins, {})

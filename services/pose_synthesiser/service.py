@@ -1,0 +1,59 @@
+"""The pose-synthesiser service shell: ``targets`` or ``effectors`` in, ``skeleton`` out (DESIGN §1.3).
+
+Inputs (config/pipeline.yaml): ``targets`` from the affordance engine and ``effectors`` from the
+triangulator, both latest-wins.  They are treated alike (the same ``points``; ``targets`` also
+carries finger ``postures``), but targets override: while a ``targets`` message arrived within
+``targets_timeout_s`` (capture time), ``effectors`` are skipped (counted ``effectors_superseded``),
+so each capture tick gives one skeleton.  Each message is relaxed (warm-started from the previous
+frame), fitted, and published on ``skeleton`` with the input as parent (same seq and stamp).
+
+A malformed message is counted in ``malformed`` and skipped; an unknown posture name is counted
+(``bad_postures``) and the hand keeps its previous posture.  Gauges: ``iterations``,
+``residual_mm``, ``height_m``; counts: ``not_converged``, ``unreached`` (a hand short of its target).
+"""
+from __future__ import annotations
+
+import logging
+
+from kagami.runtime.errors import KagamiError
+
+from .synthesis import DEFAULTS, PoseSynthesiser
+
+log = logging.getLogger(__name__)
+
+OPTIONS = {**DEFAULTS, "targets_timeout_s": 0.5}
+
+
+def build(options: dict) -> PoseSynthesiser:
+    """The core for these options (raises ConfigError on a bad option)."""
+    return PoseSynthesiser({k: options[k] for k in DEFAULTS if k in options})
+
+
+def run(node, ctx) -> None:
+    core = build(ctx.options)
+    timeout_ns = int(float(ctx.options.get("targets_timeout_s", 0.5)) * 1e9)
+    last_targets_ns = None
+    for msg in node.messages():
+        if msg.family == "targets":
+            last_targets_ns = msg.stamp_ns
+        elif last_targets_ns is not None and 0 <= msg.stamp_ns - last_targets_ns <= timeout_ns:
+            node.count("effectors_superseded")
+            continue
+        try:
+            body = core.step(msg.body, msg.stamp_ns * 1e-9)
+        except KagamiError as exc:
+            node.report_error("malformed", f"{msg.topic} seq {msg.seq}: {exc}")
+            continue
+        for problem in core.problems:
+            node.count("bad_postures")
+            log.warning("%s seq %d: %s", msg.topic, msg.seq, problem)
+        node.publish("skeleton", "skeleton", body, parent=msg)
+        node.gauge("iterations", body["iterations"])
+        node.gauge("residual_mm", round(body["residual_m"] * 1000.0, 4))
+        node.gauge("height_m", round(body["height_m"], 3))
+        if not body["converged"]:
+            node.count("not_converged")
+        for hand in ("left_hand", "right_hand"):
+            f = body["flags"][hand]
+            if (f["tracked"] or f["holding"]) and not f["reached"]:
+                node.count("unreached")
