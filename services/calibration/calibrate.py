@@ -11,7 +11,9 @@ in different cameras share a key: the file stem or the video frame index).
    dropped) checks ``cv2.stereoCalibrate`` (intrinsics fixed, over the corners both saw; OpenCV 5
    takes no initial guess), whose answer is kept unless it strays from that mean.
    Cameras are placed breadth-first through the pairs sharing the most views.
-3. World frame: the board lying on the table in a view of one camera (``world_key``): its plane is
+3. Bundle adjustment of all intrinsics, extrinsics and board poses together
+   (:mod:`kagami.calibration.bundle`).
+4. World frame: the board lying on the table in a view of one camera (``world_key``): its plane is
    z = ``world_origin[2]``, +Z up (out of the table, i.e. the board frame turned 180° about its x),
    the board's origin corner at ``world_origin``.  Without one, the reference camera's first view
    of the board is used (then Z is only "up" if that board lay flat).
@@ -34,6 +36,7 @@ from kagami.runtime.cameras import Camera, CameraRig
 from kagami.runtime.errors import CalibrationError
 
 from .board import Detection
+from .bundle import refine
 
 log = logging.getLogger(__name__)
 
@@ -83,23 +86,62 @@ def calibrate_intrinsics(name: str, detections: Mapping[str, Detection], image_s
         raise CalibrationError(f"{name}: the board was found in only {len(views)} image(s); intrinsics need "
                                f"at least {min_views} views of the board at different angles and places")
     keys = sorted(views)
-    obj = [views[k].object.astype(np.float32) for k in keys]
-    img = [views[k].image.astype(np.float32).reshape(-1, 1, 2) for k in keys]
     flags = cv2.CALIB_FIX_K3 if fix_k3 else 0
+    used = list(keys)
+    for _ in range(3):  # drop views the fit explains badly (a wrong planar-pose branch), refit
+        rms, K, dist, view_rms = _calibrate(name, [views[k] for k in used], image_size, flags)
+        limit = max(3.0 * float(np.median(view_rms)), 1.0)
+        keep = [k for k, r in zip(used, view_rms) if r <= limit]
+        if len(keep) == len(used) or len(keep) < min_views:
+            break
+        log.info("%s: %d view(s) fit badly (> %.2f px) and are left out of the intrinsics: %s", name,
+                 len(used) - len(keep), limit, ", ".join(k for k in used if k not in keep))
+        used = keep
+    # every view's board pose with the final intrinsics (also the ones left out above)
+    poses, view_rms = {}, {}
+    for k in keys:
+        pose = board_pose(views[k], K, dist)
+        if pose is None or pose[2] > max(3.0 * rms, 1.0):
+            log.warning("%s: view %s does not fit the calibration (%s); ignored", name, k,
+                        "no pose" if pose is None else f"{pose[2]:.2f} px")
+            continue
+        poses[k], view_rms[k] = (pose[0], pose[1]), pose[2]
+    log.info("%s: intrinsics from %d views: RMS %.3f px, f = %.1f px", name, len(used), rms, K[0, 0])
+    return Intrinsics(name, tuple(image_size), K, dist, float(rms), poses, view_rms,
+                      {k: views[k] for k in poses})
+
+
+def _calibrate(name, dets, image_size, flags):
+    obj = [d.object.astype(np.float32) for d in dets]
+    img = [d.image.astype(np.float32).reshape(-1, 1, 2) for d in dets]
     crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
     try:
         rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(obj, img, tuple(image_size), None, None,
                                                          flags=flags, criteria=crit)
     except cv2.error as exc:
-        raise CalibrationError(f"{name}: OpenCV could not calibrate from {len(keys)} views ({exc}); "
+        raise CalibrationError(f"{name}: OpenCV could not calibrate from {len(dets)} views ({exc}); "
                                "give more views with the board tilted in different directions") from exc
-    poses, view_rms = {}, {}
-    for k, o, i, r, t in zip(keys, obj, img, rvecs, tvecs):
-        poses[k] = (cv2.Rodrigues(r)[0], t.reshape(3))
+    view_rms = []
+    for o, i, r, t in zip(obj, img, rvecs, tvecs):
         proj, _ = cv2.projectPoints(o, r, t, K, dist)
-        view_rms[k] = float(np.sqrt(np.mean(np.sum((proj - i).reshape(-1, 2) ** 2, axis=1))))
-    log.info("%s: intrinsics from %d views: RMS %.3f px, f = %.1f px", name, len(keys), rms, K[0, 0])
-    return Intrinsics(name, tuple(image_size), K, dist.reshape(-1)[:5], float(rms), poses, view_rms, views)
+        view_rms.append(float(np.sqrt(np.mean(np.sum((proj - i).reshape(-1, 2) ** 2, axis=1)))))
+    return float(rms), K, dist.reshape(-1)[:5], view_rms
+
+
+def board_pose(det: Detection, K: np.ndarray, dist: np.ndarray):
+    """The board's pose in one view: (R board -> camera, t, RMS px), trying both planar branches."""
+    best = None
+    try:
+        n, rvecs, tvecs, _ = cv2.solvePnPGeneric(det.object, det.image, K, dist, flags=cv2.SOLVEPNP_IPPE)
+    except cv2.error:
+        return None
+    for rvec, tvec in zip(rvecs, tvecs):
+        rvec, tvec = cv2.solvePnPRefineLM(det.object, det.image, K, dist, rvec.copy(), tvec.copy())
+        proj, _ = cv2.projectPoints(det.object, rvec, tvec, K, dist)
+        err = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - det.image) ** 2, axis=1))))
+        if tvec[2, 0] > 0 and (best is None or err < best[2]):
+            best = (cv2.Rodrigues(rvec)[0], tvec.reshape(3), err)
+    return best
 
 
 def _mean_rotation(rotations: Sequence[np.ndarray]) -> np.ndarray:
@@ -185,7 +227,7 @@ def _placement_order(cals: Mapping[str, Intrinsics], names: list[str]) -> list[t
 def calibrate_rig(detections: Mapping[str, Mapping[str, Detection | None]],
                   image_sizes: Mapping[str, tuple[int, int]], world: tuple[str, Detection] | None = None,
                   world_origin: Sequence[float] = (0.0, 0.0, 0.0), min_views: int = MIN_VIEWS,
-                  fix_k3: bool = True, progress=None) -> RigCalibration:
+                  fix_k3: bool = True, bundle: bool = True, progress=None) -> RigCalibration:
     """Calibrate every camera and place them in the world frame.
 
     Args:
@@ -193,6 +235,7 @@ def calibrate_rig(detections: Mapping[str, Mapping[str, Detection | None]],
         image_sizes: {camera: (w, h)}.
         world: (camera, Detection) of the board lying on the table, or None (see module docstring).
         world_origin: world coordinates of the board's origin corner on the table, metres.
+        bundle: refine everything jointly at the end (:mod:`kagami.calibration.bundle`).
         progress: optional callable(text) told what is being done.
     """
     names = sorted(detections, key=_natural_key)
@@ -213,6 +256,9 @@ def calibrate_rig(detections: Mapping[str, Mapping[str, Detection | None]],
         pair_rms[(a, b)] = rms
         log.info("%s -> %s: %d shared views, stereo RMS %.3f px, baseline %.3f m", a, b, n_shared, rms,
                  np.linalg.norm(t))
+    if bundle and len(names) > 1:
+        say("bundle adjustment")
+        cals, poses, _ = refine(cals, poses, names, fix_k3=fix_k3)
     # world frame: board pose in some camera c -> world -> reference
     if world is not None:
         cam, det = world
@@ -221,10 +267,11 @@ def calibrate_rig(detections: Mapping[str, Mapping[str, Detection | None]],
         if det is None:
             raise CalibrationError(f"world view of {cam}: the board was not found in it; give a picture of "
                                    "the board lying flat on the table, wholly in view")
-        ok, rvec, tvec = cv2.solvePnP(det.object, det.image, cals[cam].K, cals[cam].dist)
-        if not ok:
+        pose = board_pose(det, cals[cam].K, cals[cam].dist)
+        if pose is None:
             raise CalibrationError(f"world view of {cam}: the board's pose could not be computed")
-        Rb, tb = cv2.Rodrigues(rvec)[0], tvec.reshape(3)
+        Rb, tb, err = pose
+        log.info("world view of %s: board pose fits to %.3f px", cam, err)
         world_from = f"board on the table seen by {cam}"
     else:
         cam = names[0]
