@@ -21,11 +21,13 @@ from .background import BackgroundModel
 from .errors import FrameError
 from .markers import MarkerDetector
 from .segment import Segmenter
-from .skin import SkinModel, permissive_mask
+from .seeding import dominant_skin
+from .skin import SkinModel
 from .tracker import LABELS, LabelTracker, face_prior, side_sign
 
 log = logging.getLogger(__name__)
 
+_K3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
 _K5 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
 
 DEFAULTS = {
@@ -83,9 +85,7 @@ class CameraTracker:
         o.update({k: v for k, v in (options or {}).items() if k in DEFAULTS})
         self.o = o
         self.camera = camera
-        if skin is not None:
-            skin = SkinModel(skin.skin, skin.scene, threshold=skin.threshold, smooth=skin.smooth)
-        self.skin = skin or SkinModel(threshold=float(o["skin_threshold"]))
+        self.skin = skin.copy() if skin is not None else SkinModel(threshold=float(o["skin_threshold"]))
         self.auto = skin is None
         self.seeding = "final" if skin is not None else "none"   # none | tentative | final
         self._seeded_at = 0
@@ -109,6 +109,8 @@ class CameraTracker:
              "markers": [{id, corners}] or None when markers are off}.
         """
         t0 = time.perf_counter()
+        if self.auto and self.seeding == "none" and self.frames % 30 == 0:
+            self._seed_from_prior(self.segmenter.small(image))
         gated = self.skin.seeded and self.background.ready
         seg = self.segmenter.segment(image, keep=self.keep, gate=gated)
         t1 = time.perf_counter()
@@ -129,13 +131,13 @@ class CameraTracker:
                 "candidates": len(seg.candidates), "markers": marks}
 
     def _tracked_mask(self, seg) -> np.ndarray | None:
-        idx = sorted({seg.candidates[k].index for k in self.tracker.assigned if k >= 0})
+        idx = sorted({int(seg.candidates[k].index) for k in self.tracker.assigned if k >= 0})
         if not idx:
             return None
-        lut = np.zeros(max(idx) + 1, np.uint8)
-        lut[idx] = 255
-        lab = seg.labels
-        return np.where(lab <= max(idx), lut[np.minimum(lab, max(idx))], 0).astype(np.uint8)
+        mask = cv2.compare(seg.labels, idx[0], cv2.CMP_EQ)
+        for k in idx[1:]:
+            mask = cv2.bitwise_or(mask, cv2.compare(seg.labels, k, cv2.CMP_EQ))
+        return mask
 
     def _learn_skin(self, seg, blobs) -> None:
         if self.auto and self.seeding != "final":
@@ -150,13 +152,17 @@ class CameraTracker:
         """Start-up of ``skin_model: auto`` (see the module docstring)."""
         face = self.tracker.tracks[0]
         k_face = self.tracker.assigned[0]
+        s = seg.scale
+        shift = 0.5 * (1.0 / s - 1.0)
         single = k_face >= 0 and blobs["face"] is not None and not blobs["face"]["merged_with"]
         if single and face.frames_tracked >= int(self.o["seed_after"]):
-            comp = (seg.labels == seg.candidates[k_face].index).astype(np.uint8) * 255
-            comp = cv2.erode(comp, _K5)
-            if np.count_nonzero(comp) >= 20:
-                scene = cv2.bitwise_not(self.keep) if self.keep is not None else None
-                self.skin.seed(seg.ycrcb, comp, scene)
+            comp = cv2.compare(seg.labels, int(seg.candidates[k_face].index), cv2.CMP_EQ)
+            centre = (face.pos - shift) * s
+            r = np.sqrt(face.area / np.pi) * s
+            skin = dominant_skin(seg.small, cv2.erode(comp, _K3), centre, r, 0.3 * face.area * s * s)
+            if skin is not None:
+                scene = cv2.bitwise_not(cv2.dilate(comp, _K5, iterations=3))
+                self.skin.seed(seg.small, skin, scene)
                 self.seeding = "final"
                 log.info("%s: skin model seeded from the face blob at %s (frame %d)", self.camera.name,
                          np.round(face.pos, 1).tolist(), self.frames)
@@ -166,31 +172,28 @@ class CameraTracker:
             self.seeding = "none"
             log.info("%s: no face found with the tentative skin model; back to the fixed rule",
                      self.camera.name)
-        elif self.seeding == "none" and self.frames >= 2 and (self.frames - 2) % 30 == 0 \
-                and face.lost(self.tracker.lost_after):
-            self._seed_from_prior(seg)
 
-    def _seed_from_prior(self, seg) -> None:
-        """Tentative model from where the calibration says the face of a seated user is."""
+    def _seed_from_prior(self, small: np.ndarray) -> None:
+        """Tentative model from the colour that dominates where the calibration puts the face."""
         prior = face_prior(self.camera)
         if prior is None:
             return
         (u, v), area = prior
-        s = seg.scale
+        s = self.segmenter.scale
+        shift = 0.5 * (1.0 / s - 1.0)
         r = np.sqrt(area / np.pi) * s
-        centre = (int(round(u * s)), int(round(v * s)))
-        inner = np.zeros(seg.labels.shape, np.uint8)
-        cv2.ellipse(inner, centre, (max(2, int(0.5 * r)), max(2, int(0.6 * r))), 0, 0, 360, 255, -1)
-        outer = np.full(seg.labels.shape, 255, np.uint8)
-        cv2.ellipse(outer, centre, (int(2.0 * r), int(3.0 * r)), 0, 0, 360, 0, -1)
-        skinny = cv2.bitwise_and(permissive_mask(seg.ycrcb), inner)
-        if np.count_nonzero(skinny) < 0.5 * max(1, np.count_nonzero(inner)):
+        centre = (np.array([u, v]) - shift) * s
+        region = np.zeros(small.shape[:2], np.uint8)
+        cv2.circle(region, (int(centre[0]), int(centre[1])), int(3 * r), 255, -1)
+        skin = dominant_skin(small, region, centre, r, 0.25 * area * s * s)
+        if skin is None:
             return
-        self.skin.seed(seg.ycrcb, skinny, outer)
+        scene = cv2.bitwise_not(cv2.dilate(skin, _K5, iterations=3))
+        self.skin.seed(small, skin, scene)
         self.seeding = "tentative"
         self._seeded_at = self.frames
-        log.info("%s: tentative skin model from the calibrated face position %s", self.camera.name,
-                 np.round([u, v], 1).tolist())
+        log.info("%s: tentative skin model from the colour at the calibrated face position %s",
+                 self.camera.name, np.round([u, v], 1).tolist())
 
     def _refresh(self, seg, blobs) -> None:
         good = [seg.candidates[k].index for t, k in enumerate(self.tracker.assigned)
@@ -201,4 +204,4 @@ class CameraTracker:
         mask = cv2.erode(mask, _K5)
         scene = cv2.bitwise_not(cv2.dilate(mask, _K5, iterations=2))
         rate = float(self.o["refresh_rate"])
-        self.skin.update(seg.ycrcb, mask, scene, rate_skin=rate, rate_scene=rate / 2)
+        self.skin.update(seg.small, mask, scene, rate_skin=rate, rate_scene=rate / 2)

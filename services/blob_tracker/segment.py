@@ -34,6 +34,7 @@ class Candidate:
         moving: fraction of its pixels that differ from the background (0..1).
         skin: mean skin probability of its pixels (0..1).
         border: it touches the image border.
+        fill: share of its bounding box it covers (an ellipse ~0.785, a box 1.0).
     """
 
     index: int
@@ -45,6 +46,7 @@ class Candidate:
     moving: float
     skin: float
     border: bool
+    fill: float = 0.785
 
 
 @dataclasses.dataclass
@@ -56,7 +58,6 @@ class Segmentation:
         labels: (h, w) int32 component labels at reduced resolution (0 = none).
         mask: (h, w) uint8 final skin mask at reduced resolution.
         small: (h, w, 3) uint8 BGR image at reduced resolution.
-        ycrcb: (h, w, 3) uint8 YCrCb of ``small``.
         scale: reduced / full resolution.
     """
 
@@ -64,7 +65,6 @@ class Segmentation:
     labels: np.ndarray
     mask: np.ndarray
     small: np.ndarray
-    ycrcb: np.ndarray
     scale: float
 
 
@@ -129,8 +129,7 @@ class Segmenter:
             gate: apply the motion gate (False at start-up, to find a still face).
         """
         small = self.small(image)
-        ycc = cv2.cvtColor(small, cv2.COLOR_BGR2YCrCb)
-        skin = self.skin.mask(ycc)
+        skin = self.skin.mask(small)
         fg = self.background.foreground(small)
         if gate and self.background.ready:
             allowed = fg if keep is None else cv2.bitwise_or(fg, keep)
@@ -152,7 +151,7 @@ class Segmenter:
             comp = (roi_lab == k).astype(np.uint8)
             n_px = float(comp.sum())
             moving = float(np.count_nonzero(fg[y:y + bh, x:x + bw][comp > 0])) / n_px
-            prob = self.skin.probability(ycc[y:y + bh, x:x + bw]) if self.skin.seeded else None
+            prob = self.skin.probability(small[y:y + bh, x:x + bw]) if self.skin.seeded else None
             skin_mean = float(prob[comp > 0].mean()) / 255.0 if prob is not None else 0.5
             border = x == 0 or y == 0 or x + bw == w or y + bh == h
             res = self._refine(image, comp, x, y, unit) if self.refine and unit > 1.0 else None
@@ -163,8 +162,9 @@ class Segmenter:
             else:
                 res, fbox = res
             cent, area, theta, elong = res
-            cands.append(Candidate(k, cent, area, fbox, theta, elong, moving, skin_mean, border))
-        return Segmentation(cands, labels, mask, small, ycc, self.scale)
+            fill = n_px / float(bw * bh)
+            cands.append(Candidate(k, cent, area, fbox, theta, elong, moving, skin_mean, border, fill))
+        return Segmentation(cands, labels, mask, small, self.scale)
 
     def _refine(self, image, comp, x, y, unit):
         """Full-res moments of the skin pixels inside the up-scaled component (None if empty)."""
@@ -177,7 +177,7 @@ class Segmenter:
             return None
         up = cv2.resize(comp, (x1 - x0, y1 - y0), interpolation=cv2.INTER_NEAREST)
         up = cv2.dilate(up, _K3)
-        sk = self.skin.mask(cv2.cvtColor(roi, cv2.COLOR_BGR2YCrCb), blur=5)
+        sk = self.skin.mask(roi, blur=5)
         full = cv2.bitwise_and(sk, sk, mask=up)
         full = cv2.morphologyEx(full, cv2.MORPH_CLOSE, _K5)
         full = cv2.bitwise_and(full, full, mask=up)

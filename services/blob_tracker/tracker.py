@@ -44,7 +44,7 @@ def side_sign(camera) -> float:
     return 1.0 if px[0, 0] > px[1, 0] else -1.0
 
 
-def face_prior(camera, face_point=(0.0, -0.095, 1.21), radii=(0.08, 0.11)):
+def face_prior(camera, face_point=(0.0, -0.12, 1.19), radii=(0.062, 0.082)):
     """Where and how big the face of a seated user in the rest pose appears in this camera.
 
     Returns:
@@ -135,7 +135,7 @@ class LabelTracker:
         ref_area = (face.area if face_ok else self.prior_area) * 0.35
         cost = cost + (np.log(a / ref_area) / 0.9) ** 2
         if gated:
-            cost = cost + np.where(moving < 0.15, 6.0, 0.0)
+            cost = cost + np.where(moving < 0.15, 2.0, 0.0)
         if face_ok:   # a hand is not where the face is
             cost = cost + np.where(np.linalg.norm(c - face.pos, axis=1) < 0.5 * np.sqrt(face.area), 4.0, 0.0)
         me = self.tracks[t]
@@ -262,7 +262,7 @@ class LabelTracker:
                 tr.merged = False
                 tr.merged_frames = 0
                 conf = (0.9 if not cand.border else 0.5) * (0.7 if was_lost else 1.0)
-                if gray is not None and conf >= 0.8:
+                if gray is not None and conf >= 0.8 and (tr.template is None or tr.frames_tracked % 3 == 0):
                     tr.template = appearance.grab(gray, seg.labels, cand.index, seg.scale, cand.bbox, new)
                 out[tr.label] = _report(new, cand.area, cand.bbox, cand.orientation_rad, conf, tr.track_id, [])
             else:
