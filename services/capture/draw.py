@@ -115,6 +115,7 @@ class ViewRenderer:
         self.xs = np.arange(w, dtype=np.float32)[None, :]
         self.ys = np.arange(h, dtype=np.float32)[:, None]
         self.fx = float(cam.K[0, 0])
+        self._label_planes = {k: np.full((h, w), k, np.uint8) for k in (0, *LABELS.values())}
 
     def render(self, prims: list, panel: dict | None = None, panel_texture: np.ndarray | None = None
                ) -> tuple[np.ndarray, np.ndarray, dict, dict]:
@@ -169,15 +170,18 @@ class ViewRenderer:
         return x0, x1, y0, y1
 
     def _write(self, img, zbuf, labels, box, inside, depth, shade, colour, label):
+        """Depth-test and write one primitive's pixels (cv2 masked copies: fast, in place)."""
         x0, x1, y0, y1 = box
         zs = zbuf[y0:y1, x0:x1]
-        m = inside & (depth < zs)
+        m = (inside & (depth < zs)).view(np.uint8)
         if not m.any():
             return
-        col = (shade[..., None] * colour[None, None, :]).astype(np.uint8)
-        np.copyto(img[y0:y1, x0:x1], col, where=m[..., None])
-        np.copyto(zs, depth, where=m)
-        np.copyto(labels[y0:y1, x0:x1], np.uint8(label), where=m)
+        col = cv2.cvtColor(cv2.convertScaleAbs(shade, alpha=255.0), cv2.COLOR_GRAY2BGR)
+        col = cv2.multiply(col, (float(colour[0]), float(colour[1]), float(colour[2]), 0.0),
+                           scale=1.0 / 255.0)
+        cv2.copyTo(col, m, img[y0:y1, x0:x1])
+        cv2.copyTo(depth, m, zs)
+        cv2.copyTo(self._label_planes[label][y0:y1, x0:x1], m, labels[y0:y1, x0:x1])
 
     def _ellipsoid(self, img, zbuf, labels, e: Ellipsoid, px: np.ndarray, zc: float) -> float:
         m = px[0]

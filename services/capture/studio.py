@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import time
 from pathlib import Path
 
 import cv2
@@ -39,6 +40,7 @@ PARTS = ("face", "left_hand", "right_hand")
 VISIBLE_FRACTION = 0.30
 PANEL_PX_PER_M = 1200.0
 
+_BLUR_TAPS = np.float32([0.25, 0.5, 0.25])
 _ROOM_CACHE: dict[str, RoomView] = {}
 
 
@@ -150,6 +152,7 @@ class Studio:
                 self._noise[cam.name] = self._noise_bank(cam, rng, float(sensor["noise_sigma"]),
                                                          int(sensor.get("noise_bank", 8)))
         self._last: tuple[int, dict[str, np.ndarray]] | None = None
+        self.timings_ms: dict[str, float] = {}      # camera -> ms its last frame took to draw
         log.info("studio %s: %d cameras, %.1f s script (%d frames at %.1f fps), seed %d",
                  self.scenario, len(rig), self.duration_s, self.n_frames, self.fps, self.seed)
 
@@ -177,11 +180,13 @@ class Studio:
         images, labels, visible = {}, {}, {}
         gain = 1.0 + self._drift * np.sin(2 * np.pi * t / self.duration_s + self._drift_phase)
         for cam in self.rig:
+            t0 = time.perf_counter()
             img, lab, areas, centres = self._views[cam.name].render(
                 prims, panel, self.panel["texture"] if panel else None)
             images[cam.name] = self._sensor(img, cam.name, i, gain)
             labels[cam.name] = lab
             visible[cam.name] = self._visibility(cam, lab, areas, centres)
+            self.timings_ms[cam.name] = (time.perf_counter() - t0) * 1e3
         self._last = (i, labels)
         return Frame(i, t, images, self._truth(t, pose, panel, visible))
 
@@ -208,9 +213,9 @@ class Studio:
     def _sensor(self, img: np.ndarray, cam: str, i: int, gain: float) -> np.ndarray:
         if not self.noise:
             return img
-        if self._blur:
-            img = cv2.filter2D(img, -1, np.full((3, 3), gain / 9.0, np.float32),
-                               borderType=cv2.BORDER_REPLICATE)
+        if self._blur:             # optics: a 3x3 Gaussian, with the brightness gain folded in
+            img = cv2.sepFilter2D(img, -1, _BLUR_TAPS * np.float32(gain), _BLUR_TAPS,
+                                  borderType=cv2.BORDER_REPLICATE)
         elif gain != 1.0:
             img = cv2.convertScaleAbs(img, alpha=gain)
         bank = self._noise[cam]
@@ -220,7 +225,7 @@ class Studio:
         return img
 
     def _visibility(self, cam: Camera, labels: np.ndarray, areas: dict, centres: dict) -> dict:
-        counts = np.bincount(labels.ravel(), minlength=4)
+        counts = cv2.calcHist([labels], [0], None, [4], [0, 4]).ravel()
         w, h = cam.image_size
         out = {}
         for part in PARTS:
