@@ -31,6 +31,7 @@ from typing import Mapping, Sequence
 import cv2
 import numpy as np
 import yaml
+from scipy.optimize import least_squares
 
 from kagami.runtime.cameras import Camera, CameraRig
 from kagami.runtime.errors import CalibrationError
@@ -225,7 +226,8 @@ def _placement_order(cals: Mapping[str, Intrinsics], names: list[str]) -> list[t
 
 
 def calibrate_rig(detections: Mapping[str, Mapping[str, Detection | None]],
-                  image_sizes: Mapping[str, tuple[int, int]], world: tuple[str, Detection] | None = None,
+                  image_sizes: Mapping[str, tuple[int, int]],
+                  world: Mapping[str, Detection | None] | None = None,
                   world_origin: Sequence[float] = (0.0, 0.0, 0.0), min_views: int = MIN_VIEWS,
                   fix_k3: bool = True, bundle: bool = True, progress=None) -> RigCalibration:
     """Calibrate every camera and place them in the world frame.
@@ -233,7 +235,8 @@ def calibrate_rig(detections: Mapping[str, Mapping[str, Detection | None]],
     Args:
         detections: {camera: {moment key: Detection or None (board not found)}}.
         image_sizes: {camera: (w, h)}.
-        world: (camera, Detection) of the board lying on the table, or None (see module docstring).
+        world: {camera: Detection or None} of the board lying on the table (any cameras that see
+            it at that moment), or None (see the module docstring).
         world_origin: world coordinates of the board's origin corner on the table, metres.
         bundle: refine everything jointly at the end (:mod:`kagami.calibration.bundle`).
         progress: optional callable(text) told what is being done.
@@ -259,32 +262,18 @@ def calibrate_rig(detections: Mapping[str, Mapping[str, Detection | None]],
     if bundle and len(names) > 1:
         say("bundle adjustment")
         cals, poses, _ = refine(cals, poses, names, fix_k3=fix_k3)
-    # world frame: board pose in some camera c -> world -> reference
-    if world is not None:
-        cam, det = world
-        if cam not in cals:
-            raise CalibrationError(f"world view: camera {cam!r} is not among the calibrated cameras ({', '.join(names)})")
-        if det is None:
-            raise CalibrationError(f"world view of {cam}: the board was not found in it; give a picture of "
-                                   "the board lying flat on the table, wholly in view")
-        pose = board_pose(det, cals[cam].K, cals[cam].dist)
-        if pose is None:
-            raise CalibrationError(f"world view of {cam}: the board's pose could not be computed")
-        Rb, tb, err = pose
-        log.info("world view of %s: board pose fits to %.3f px", cam, err)
-        world_from = f"board on the table seen by {cam}"
+    # world frame: the board's pose in the reference frame -> world -> reference
+    if world:
+        Rb, tb, used = world_board_pose(world, cals, poses)
+        world_from = f"board on the table seen by {', '.join(used)}"
     else:
-        cam = names[0]
-        first = sorted(cals[cam].poses)[0]
-        Rb, tb = cals[cam].poses[first]
-        world_from = f"{cam}'s first board view ({first}); no table view given"
-        log.warning("no --world-from-board-image: the world frame is the board of %s view %s", cam, first)
+        first = sorted(cals[names[0]].poses)[0]
+        Rb, tb = cals[names[0]].poses[first]
+        world_from = f"{names[0]}'s first board view ({first}); no table view given"
+        log.warning("no --world-from-board-image: the world frame is the board of %s view %s", names[0], first)
     origin = np.asarray(world_origin, dtype=np.float64)
-    R_cw = Rb @ FLIP.T                       # world -> camera `cam`
-    t_cw = tb - R_cw @ origin
-    Rc, tc = poses[cam]                      # reference -> cam
-    R_rw = Rc.T @ R_cw                       # world -> reference
-    t_rw = Rc.T @ (t_cw - tc)
+    R_rw = Rb @ FLIP.T                       # world -> reference
+    t_rw = tb - R_rw @ origin
     cameras = []
     for n in names:
         Rn, tn = poses[n]
@@ -292,6 +281,48 @@ def calibrate_rig(detections: Mapping[str, Mapping[str, Detection | None]],
         cameras.append(Camera(name=n, image_size=c.image_size, K=c.K, dist=c.dist, R=Rn @ R_rw,
                               t=Rn @ t_rw + tn))
     return RigCalibration(CameraRig(cameras, source="kagami calibrate"), cals, pair_rms, world_from)
+
+
+def world_board_pose(world: Mapping[str, Detection | None], cals: Mapping[str, Intrinsics],
+                     poses: Mapping[str, tuple[np.ndarray, np.ndarray]]):
+    """Pose (R, t: board -> reference camera) of the board on the table, fitted to every view of it.
+
+    Returns:
+        R (3, 3), t (3,), and the cameras used.
+    """
+    views = {}
+    for cam, det in world.items():
+        if cam not in cals:
+            raise CalibrationError(f"world view: camera {cam!r} is not among the calibrated cameras "
+                                   f"({', '.join(cals)})")
+        if det is None:
+            raise CalibrationError(f"world view of {cam}: the board was not found in it; give a picture of "
+                                   "the board lying flat on the table, wholly in view")
+        views[cam] = det
+    best = None
+    for cam, det in views.items():  # start from the single view that fits best
+        pose = board_pose(det, cals[cam].K, cals[cam].dist)
+        if pose is not None and (best is None or pose[2] < best[3]):
+            Rc, tc = poses[cam]
+            best = (cam, Rc.T @ pose[0], Rc.T @ (pose[1] - tc), pose[2])
+    if best is None:
+        raise CalibrationError("world view: the board's pose could not be computed from "
+                               f"{', '.join(views)}; give a sharper picture of the board on the table")
+    x0 = np.concatenate([cv2.Rodrigues(best[1])[0].ravel(), best[2]])
+
+    def residuals(x):
+        R, t = cv2.Rodrigues(x[:3])[0], x[3:]
+        out = []
+        for cam, det in views.items():
+            Rc, tc = poses[cam]
+            proj, _ = cv2.projectPoints(det.object, cv2.Rodrigues(Rc @ R)[0], Rc @ t + tc,
+                                        cals[cam].K, cals[cam].dist)
+            out.append((proj.reshape(-1, 2) - det.image).ravel())
+        return np.concatenate(out)
+    sol = least_squares(residuals, x0, loss="soft_l1", f_scale=1.0)
+    rms = float(np.sqrt(np.mean(sol.fun ** 2) * 2))
+    log.info("world: board on the table from %s: RMS %.3f px", ", ".join(views), rms)
+    return cv2.Rodrigues(sol.x[:3])[0], sol.x[3:], list(views)
 
 
 def write_rig(result: RigCalibration, path) -> None:
