@@ -177,6 +177,8 @@ def run(node, ctx, **factories) -> None:
     log.info("capture: %s, %d camera(s) %s, %s", opts["source"], len(source.rig),
              ", ".join(source.rig.names), "rate max" if rate == "max" else
              f"{(rate or source.fps):.2f} fps")
+    for name in ("read_failures", "reconnects", "late_ticks", "flow_stalls", "first_tick_resends"):
+        node.count(name, 0)  # shown in status from the start
     last_seq, published = -1, 0
     try:
         while node.running and (max_frames is None or published < max_frames):

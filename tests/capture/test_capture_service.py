@@ -222,3 +222,16 @@ def test_first_tick_is_resent_until_the_sinks_have_it(rate):
     seqs = [m.seq for m in node.on("frames/cam0")]
     assert seqs[:3] == [0, 0, 0] and seqs[3:] == [1, 2, 3, 4, 5]
     assert node.status.counters["first_tick_resends"] == 2
+
+
+def test_real_studio_messages_match_their_schemas():
+    studio = pytest.importorskip("kagami.capture.studio")
+    from kagami.runtime.paths import config_dir
+
+    rig = CameraRig.load(config_dir() / "cameras" / "studio.yaml")
+    node = FakeNode()
+    service.run(node, ctx(rig=rig, scenario=studio.SCENARIOS[-1], max_frames=2))
+    assert node.topics() == ["frames/cam0", "frames/cam1", "truth"] * 2
+    for m in node.published:
+        assert validate_message(m.wire) == [], m.topic
+    assert node.status.counters["late_ticks"] == 0 and "read_failures" in node.status.counters
