@@ -115,6 +115,9 @@ class CameraSource(FrameSource):
 
     def _check_size(self, d: _Device) -> None:
         got = (int(d.cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(d.cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+        if got == (0, 0):  # some streams report no size before the first frame: checked per frame
+            log.info("%s: size unknown until the first frame", d.label)
+            return
         if got != tuple(d.camera.image_size):
             raise CalibrationError(
                 f"{d.label} delivers {got[0]}x{got[1]} images but {self.rig.source} calibrates "

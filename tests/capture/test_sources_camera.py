@@ -213,3 +213,9 @@ def test_real_videocapture_on_files_reconnects_at_their_end(tmp_path):
     assert means[:5] == pytest.approx([0, 40, 80, 120, 160], abs=3) and means[5] == pytest.approx(0, abs=3)
     st = src.stats()
     assert st["read_failures"] == 2 and st["reconnects"] == 2 and src.fps == pytest.approx(30.0)
+
+
+def test_a_stream_without_a_size_is_checked_frame_by_frame():
+    src, _, _, _ = make({0: [{"size": (0, 0)}]})   # the stream reports 0x0 and then delivers 0x0
+    tick = src.read()
+    assert list(tick.images) == ["cam1"] and src.stats()["failures_by_camera"]["cam0"] == 1

@@ -171,3 +171,16 @@ def test_writer_refuses_wrong_image(tmp_path):
             w.write({"cam0": np.zeros((H, W), np.uint8)})
         with pytest.raises(SourceError, match="unknown"):
             VideoFolderWriter(tmp_path / "x", small_rig(1), fps=30.0, codec="h265")
+
+
+def test_corrupt_bytes_inside_a_png_avi_name_the_file_and_frame(tmp_path):
+    out = tmp_path / "png"
+    with VideoFolderWriter(out, small_rig(1), fps=30.0, codec="png") as w:
+        for i in range(N):
+            w.write({"cam0": scene(i, 0)})
+    data = bytearray((out / "cam0.avi").read_bytes())
+    third = len(data) // 3
+    data[third:third + 4000] = bytes(4000)
+    (out / "cam0.avi").write_bytes(bytes(data))
+    with pytest.raises(SourceError, match=rf"cam0\.avi: truncated or corrupt: frame \d+ of {N}"):
+        VideoFolderSource(out)
