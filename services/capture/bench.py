@@ -43,49 +43,67 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def measure(studio, frames: int) -> dict:
-    """Time ``frames`` frames; returns {camera: [ms per camera frame]}, "tick": [ms per tick]."""
+    """Time ``frames`` frames.
+
+    Returns {"cameras": {camera: [wall ms per camera frame]}, "tick": [wall ms per tick],
+    "cpu_cameras": {camera: [CPU ms]}, "cpu_tick": [CPU ms per tick]} (CPU time of this thread:
+    what the frame costs one core, whatever else the machine is doing).
+    """
     names = studio.rig.names
     per_cam = {n: [] for n in names}
-    ticks = []
+    cpu_cam = {n: [] for n in names}
+    ticks, cpu_ticks = [], []
     studio.frame(0)                                   # warm up (allocations, caches)
     for i in range(1, frames + 1):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         studio.frame(i)
         ticks.append((time.perf_counter() - t0) * 1e3)
+        cpu_ticks.append((time.thread_time() - c0) * 1e3)
         for n in names:
             per_cam[n].append(studio.timings_ms[n])
-    return {"cameras": per_cam, "tick": ticks}
+            cpu_cam[n].append(studio.cpu_ms[n])
+    return {"cameras": per_cam, "tick": ticks, "cpu_cameras": cpu_cam, "cpu_tick": cpu_ticks}
 
 
-def report(result: dict, fps: float, out=sys.stdout) -> float:
-    """Print the figures; returns the real-time ratio (>= 1 keeps up)."""
-    ticks = np.asarray(result["tick"])
-    cams = result["cameras"]
-    print(f"{'camera':<10} {'fps':>8} {'median ms':>10} {'p90 ms':>8}", file=out)
-    for name, ms in cams.items():
-        ms = np.asarray(ms)
-        print(f"{name:<10} {1e3 / np.median(ms):8.1f} {np.median(ms):10.2f} {np.percentile(ms, 90):8.2f}",
-              file=out)
-    shared = ticks - np.sum([np.asarray(v) for v in cams.values()], axis=0)
+def report(result: dict, fps: float, out=None) -> float:
+    """Print the figures (to ``out``, default stdout); returns the real-time ratio (>= 1 keeps up)."""
+    out = out or sys.stdout
+    ticks, cpu_ticks = np.asarray(result["tick"]), np.asarray(result["cpu_tick"])
+    cams, cpu = result["cameras"], result["cpu_cameras"]
+    print(f"{'camera':<10} {'fps':>8} {'median ms':>10} {'p90 ms':>8} {'cpu median':>11} {'cpu p90':>8}",
+          file=out)
+
+    def row(name, ms, cms):
+        ms, cms = np.asarray(ms), np.asarray(cms)
+        print(f"{name:<10} {1e3 / np.median(ms):8.1f} {np.median(ms):10.2f} {np.percentile(ms, 90):8.2f} "
+              f"{np.median(cms):11.2f} {np.percentile(cms, 90):8.2f}", file=out)
+
+    for name in cams:
+        row(name, cams[name], cpu[name])
+    row("tick", ticks, cpu_ticks)
+    shared = cpu_ticks - np.sum([np.asarray(v) for v in cpu.values()], axis=0)
     need_ms = 1e3 / fps
     ratio = need_ms / np.median(ticks)
-    print(f"{'tick':<10} {1e3 / np.median(ticks):8.1f} {np.median(ticks):10.2f} "
-          f"{np.percentile(ticks, 90):8.2f}   (all {len(cams)} cameras + pose/truth "
-          f"{np.median(shared):.2f} ms)", file=out)
+    cpu_ratio = need_ms / np.median(cpu_ticks)
+    print(f"(a tick = all {len(cams)} cameras + pose and truth, {np.median(shared):.2f} ms CPU)", file=out)
     print(f"real-time need: {len(cams)} cameras x {fps:g} fps = {need_ms:.1f} ms per tick on one core "
-          f"({need_ms / len(cams):.1f} ms per camera frame); ratio {ratio:.2f}x "
-          f"({'keeps up' if ratio >= 1 else 'too slow'})", file=out)
+          f"({need_ms / len(cams):.1f} ms per camera frame); ratio {ratio:.2f}x wall, "
+          f"{cpu_ratio:.2f}x CPU ({'keeps up' if ratio >= 1 else 'too slow'})", file=out)
     return ratio
 
 
-def contact_sheet(rig: CameraRig, seed: int = 0, per_scenario: int = 3, scale: float = 0.5) -> np.ndarray:
+def contact_sheet(rig: CameraRig, seed: int = 0, per_scenario: int = 4, scale: float = 0.5) -> np.ndarray:
     """uint8 BGR image: rows = scenarios, columns = moments (all cameras side by side)."""
     from kagami.capture.studio import PARTS, SCENARIOS, Studio
     rows = []
     for scenario in SCENARIOS:
         studio = Studio(rig, scenario=scenario, seed=seed)
-        times = [0.5 * (a + b) for ph, a, b in studio.script.phase_intervals() if ph in SHEET_PHASES]
-        times = (times + list(np.linspace(0.2, 0.8, per_scenario) * studio.duration_s))[:per_scenario]
+        first = {}
+        for ph, a, b in studio.script.phase_intervals():
+            first.setdefault(ph, 0.5 * (a + b))
+        times = [first[ph] for ph in SHEET_PHASES if ph in first]
+        times += list(np.linspace(0.15, 0.85, per_scenario) * studio.duration_s)
+        times = sorted(times[:per_scenario])
         cells = []
         for t in times:
             i = int(round(t * studio.fps))
@@ -107,8 +125,10 @@ def contact_sheet(rig: CameraRig, seed: int = 0, per_scenario: int = 3, scale: f
                 views.append(img)
             cell = np.hstack(views)
             label = f"{scenario} t={frame.truth['t_s']:.1f}s {frame.truth['phase']}"
-            cv2.putText(cell, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
-            cv2.putText(cell, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+            (tw, th), _ = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, 0.45, 1)
+            cv2.rectangle(cell, (0, 0), (tw + 10, th + 10), (0, 0, 0), -1)
+            cv2.putText(cell, label, (5, th + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1,
+                        cv2.LINE_AA)
             cells.append(cv2.copyMakeBorder(cell, 2, 2, 2, 2, cv2.BORDER_CONSTANT, value=(0, 0, 0)))
         rows.append(np.hstack(cells))
     width = max(r.shape[1] for r in rows)

@@ -152,7 +152,8 @@ class Studio:
                 self._noise[cam.name] = self._noise_bank(cam, rng, float(sensor["noise_sigma"]),
                                                          int(sensor.get("noise_bank", 8)))
         self._last: tuple[int, dict[str, np.ndarray]] | None = None
-        self.timings_ms: dict[str, float] = {}      # camera -> ms its last frame took to draw
+        self.timings_ms: dict[str, float] = {}      # camera -> wall ms its last frame took to draw
+        self.cpu_ms: dict[str, float] = {}          # camera -> CPU ms of this thread for it
         log.info("studio %s: %d cameras, %.1f s script (%d frames at %.1f fps), seed %d",
                  self.scenario, len(rig), self.duration_s, self.n_frames, self.fps, self.seed)
 
@@ -180,13 +181,14 @@ class Studio:
         images, labels, visible = {}, {}, {}
         gain = 1.0 + self._drift * np.sin(2 * np.pi * t / self.duration_s + self._drift_phase)
         for cam in self.rig:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             img, lab, areas, centres = self._views[cam.name].render(
                 prims, panel, self.panel["texture"] if panel else None)
             images[cam.name] = self._sensor(img, cam.name, i, gain)
             labels[cam.name] = lab
             visible[cam.name] = self._visibility(cam, lab, areas, centres)
             self.timings_ms[cam.name] = (time.perf_counter() - t0) * 1e3
+            self.cpu_ms[cam.name] = (time.thread_time() - c0) * 1e3
         self._last = (i, labels)
         return Frame(i, t, images, self._truth(t, pose, panel, visible))
 
