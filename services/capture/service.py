@@ -32,7 +32,7 @@ OPTIONS = {
     "flow_window": 1,           # rate max: ticks in flight ahead of the sinks (1 = lossless
                                 #   through `latest` inputs; more only if every input is `queue`)
     "flow_timeout_s": 2.0,      # rate max: give up waiting for the sinks after this, count a stall
-    "start_wait_s": 15.0,       # with sinks: re-send the first tick until they report it, this long
+    "start_wait_s": 10.0,       # with sinks: re-send the first tick until they report it, this long
     "resend_s": 0.5,            #   ... every this many seconds (late subscribers miss what came before)
     "end_wait_s": 5.0,          # at the end: wait this long for the last seq to reach the sinks
     "verify": True,             # video: decode every file at open to find truncation early
@@ -209,8 +209,11 @@ def run(node, ctx, **factories) -> None:
                                   float(opts["resend_s"])):
                     if not node.running:
                         break
-                    log.warning("capture: the last stages reported nothing within %.1f s of the "
-                                "first tick; going on", float(opts["start_wait_s"]))
+                    log.warning("capture: the last stages (%s) reported nothing within %.1f s of "
+                                "the first tick; going on without flow control",
+                                ", ".join(ctx.sink_families), float(opts["start_wait_s"]))
+                    node.count("flow_stalls")
+                    flow = None
                 if paced:  # the schedule starts once the pipeline is listening
                     pacer = Pacer(pacer.period, time.monotonic() + pacer.period)
             meter.tick(time.monotonic())

@@ -235,3 +235,15 @@ def test_real_studio_messages_match_their_schemas():
     for m in node.published:
         assert validate_message(m.wire) == [], m.topic
     assert node.status.counters["late_ticks"] == 0 and "read_failures" in node.status.counters
+
+
+def test_sinks_that_never_report_turn_flow_control_off(monkeypatch):
+    monkeypatch.setattr(service, "_POLL_S", 0.0)
+    node = LaggingNode(lag=1, stall_after=-1)   # the sinks never report anything
+    c = ServiceContext.for_test(options={"rate": "max", "start_wait_s": 0.05, "resend_s": 0.01},
+                                rig=small_rig(), defaults=OPTIONS, sink_families=["events"])
+    t0 = time.monotonic()
+    service.run(node, c, studio_factory=FakeStudio)
+    assert time.monotonic() - t0 < 1.0, "one wait at the start, none per tick nor at the end"
+    assert [m.seq for m in node.on("frames/cam0")][-5:] == [1, 2, 3, 4, 5]
+    assert node.status.counters["flow_stalls"] == 1 and node.status.counters["first_tick_resends"] >= 1
