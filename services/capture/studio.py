@@ -39,6 +39,7 @@ SCENARIOS = ("tea", "handshake", "door", "turntable")
 PARTS = ("face", "left_hand", "right_hand")
 VISIBLE_FRACTION = 0.30
 PANEL_PX_PER_M = 1200.0
+NOISE_MARGIN = 16            # px of extra noise field, for per-frame shifted crops
 
 _BLUR_TAPS = np.float32([0.25, 0.5, 0.25])
 _ROOM_CACHE: dict[str, RoomView] = {}
@@ -205,10 +206,13 @@ class Studio:
 
     # --- internals -----------------------------------------------------------------------------
     def _noise_bank(self, cam: Camera, rng, sigma: float, n: int):
+        """``n`` pairs (positive part, negative part) of Gaussian noise images, uint8, each
+        ``NOISE_MARGIN`` px larger than the image so a frame can take a shifted crop."""
         w, h = cam.image_size
         bank = []
         for _ in range(max(1, n)):
-            z = np.rint(rng.normal(0.0, sigma, size=(h, w, 3))).astype(np.int16)
+            z = np.rint(rng.standard_normal(size=(h + NOISE_MARGIN, w + NOISE_MARGIN, 3),
+                                            dtype=np.float32) * np.float32(sigma)).astype(np.int16)
             bank.append((np.clip(z, 0, 255).astype(np.uint8), np.clip(-z, 0, 255).astype(np.uint8)))
         return bank
 
@@ -221,9 +225,13 @@ class Studio:
         elif gain != 1.0:
             img = cv2.convertScaleAbs(img, alpha=gain)
         bank = self._noise[cam]
+        # a per-frame choice of noise image and crop offset (8 x 17 x 17 distinct fields)
+        k = (i * 2654435761 + self.seed * 40503 + 12345) & 0xFFFFFFFF
         pos, neg = bank[(i * 5 + self.seed) % len(bank)]
-        cv2.add(img, pos, dst=img)
-        cv2.subtract(img, neg, dst=img)
+        dx, dy = (k >> 8) % (NOISE_MARGIN + 1), (k >> 20) % (NOISE_MARGIN + 1)
+        h, w = img.shape[:2]
+        cv2.add(img, pos[dy:dy + h, dx:dx + w], dst=img)
+        cv2.subtract(img, neg[dy:dy + h, dx:dx + w], dst=img)
         return img
 
     def _visibility(self, cam: Camera, labels: np.ndarray, areas: dict, centres: dict) -> dict:
