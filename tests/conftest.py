@@ -36,8 +36,12 @@ class Proc:
         return self.proc.returncode, out
 
     def kill(self) -> None:
+        """SIGTERM (so `kagami up` stops its children and frees their ports), SIGKILL after 8 s."""
         if self.proc.poll() is None:
             try:
+                os.killpg(self.proc.pid, signal.SIGTERM)
+                self.proc.wait(timeout=8)
+            except subprocess.TimeoutExpired:
                 os.killpg(self.proc.pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass

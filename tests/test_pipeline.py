@@ -39,3 +39,28 @@ def test_up_runs_the_synthetic_studio_through_every_stage(kagami):
     code, out = up.wait(15)
     assert code == 0, out[-3000:]
     assert "pipeline stopped: stopped by SIGINT" in out
+
+
+def test_one_tracker_process_per_camera(kagami, tmp_path):
+    """`replicas: per_camera` runs one blob-tracker process per camera, each reading only its own."""
+    import yaml
+
+    from kagami.runtime.paths import config_dir
+
+    doc = yaml.safe_load((config_dir() / "pipeline.yaml").read_text())
+    doc["services"]["blob-tracker"]["replicas"] = "per_camera"
+    path = tmp_path / "pipeline.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    kagami("up", "--pipeline", str(path), "--only", "capture,blob-tracker", "--duration", "60", "--no-table")
+    code, out = run_kagami("tap", "blobs", "--pipeline", str(path), "--json", "--count", "20", "--timeout", "40",
+                           timeout=60)
+    assert code == 0, out
+    rows = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
+    assert {r["topic"] for r in rows} == {"blobs/cam0", "blobs/cam1"}
+    hops = {r["topic"]: r["trace"][-1][0] for r in rows}
+    assert hops == {"blobs/cam0": "blob-tracker.cam0", "blobs/cam1": "blob-tracker.cam1"}
+    code, out = run_kagami("status", "--pipeline", str(path), "--json", "--wait", "3", timeout=30)
+    status = {row["service"]: row for row in json.loads(out)}
+    for cam in ("cam0", "cam1"):
+        row = status[f"blob-tracker.{cam}"]
+        assert row["state"] == "running" and list(row["topics_in"]) == [f"frames/{cam}"], row

@@ -187,6 +187,13 @@ class Graph:
         return [f"tcp://{host}:{port + REPLICA_PORT_STRIDE * inst.index}"
                 for inst in self.instances(spec, cameras)]
 
+    def input_prefixes(self, instance: Instance, family: str) -> list[str]:
+        """Topic prefixes ``instance`` subscribes to for an input: a per-camera replica reads only
+        its own camera of a per-camera family; everyone else reads the whole family."""
+        if instance.camera is not None and self.publisher_of(family).outputs[family].per_camera:
+            return [f"{family}/{instance.camera}"]
+        return [family]
+
     def status_endpoints(self, cameras: list[str], services: list[str] | None = None) -> dict[str, str]:
         """Instance name -> its status endpoint, for every (or the named) service."""
         out = {}

@@ -145,14 +145,15 @@ class Node(BaseNode):
         """
         Args:
             outputs: family -> (bind endpoint, send high-water mark).
-            inputs: family -> (connect endpoints, policy ``latest`` | ``queue``).
+            inputs: family -> (connect endpoints, policy ``latest`` | ``queue``[, topic prefixes]);
+                the prefixes default to the family (a per-camera replica reads only its camera).
             status_endpoint: where this instance binds its heartbeat publisher.
             resolve: family -> endpoints publishing it (for :meth:`flow`).
         """
         super().__init__(service, instance, restarts)
         self._resolve = resolve
         self.heartbeat_s = heartbeat_s
-        self._policies = {family: policy for family, (_, policy) in inputs.items()}
+        self._policies = {family: spec[1] for family, spec in inputs.items()}
         self._publishers: dict[str, Publisher] = {}
         self._sub: Subscriber | None = None
         self._flows: list[FlowWatch] = []
@@ -162,8 +163,9 @@ class Node(BaseNode):
             for family, (endpoint, hwm) in outputs.items():
                 self._publishers[family] = Publisher(endpoint, hwm)
             if inputs:
-                endpoints = [e for eps, _ in inputs.values() for e in eps]
-                self._sub = Subscriber(endpoints, list(inputs))
+                endpoints = [e for spec in inputs.values() for e in spec[0]]
+                prefixes = [p for family, spec in inputs.items() for p in (spec[2] if len(spec) > 2 else [family])]
+                self._sub = Subscriber(endpoints, prefixes)
         except BaseException:
             self.close()
             raise

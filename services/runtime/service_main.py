@@ -59,7 +59,8 @@ def build(args) -> tuple[Node, ServiceContext, object]:
     node = Node(
         service=spec.name, instance=inst.name,
         outputs={f: (graph.bind_endpoint(inst, f), o.hwm) for f, o in spec.outputs.items()},
-        inputs={f: (graph.connect_endpoints(f, rig.names), i.policy) for f, i in spec.inputs.items()},
+        inputs={f: (graph.connect_endpoints(f, rig.names), i.policy, graph.input_prefixes(inst, f))
+                for f, i in spec.inputs.items()},
         status_endpoint=graph.bind_endpoint(inst, "status"),
         heartbeat_s=graph.heartbeat_s, restarts=int(os.environ.get("KAGAMI_RESTARTS", "0")),
         resolve=lambda family: graph.connect_endpoints(family, rig.names))
