@@ -94,7 +94,7 @@ class VideoFolderSource(FrameSource):
         rig: a calibration to use instead of ``folder/cameras.yaml`` (None: load that file).
         loop: restart at the end (``index`` keeps increasing, ``frame_index`` restarts).
         verify: decode every video once at open, so a truncated or corrupt file is reported before
-            the first tick (costs about 0.25 ms a frame for mp4v at 640x480).
+            the first tick (about 1 ms a frame for 640x480 mp4v studio footage).
         capture_factory: ``path -> VideoCapture-like`` (tests).
     Raises:
         SourceError / CalibrationError naming the file and the problem.

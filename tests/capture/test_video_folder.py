@@ -184,3 +184,14 @@ def test_corrupt_bytes_inside_a_png_avi_name_the_file_and_frame(tmp_path):
     (out / "cam0.avi").write_bytes(bytes(data))
     with pytest.raises(SourceError, match=rf"cam0\.avi: truncated or corrupt: frame \d+ of {N}"):
         VideoFolderSource(out)
+
+
+def test_probe_summarises_a_folder(folder, capsys):
+    from kagami.capture.probe import main, probe
+
+    out = probe(folder)
+    assert out["frames"] == N and out["truth_frames"] == N and out["replay_ticks_per_s"] > 0
+    assert out["cameras"]["cam1"] == {"file": "cam1.mp4", "codec": "FMP4", "size": [W, H]}
+    assert main([str(folder)]) == 0 and f"{N} frames at 30.000 fps" in capsys.readouterr().out
+    (folder / "cam0.mp4").unlink()
+    assert main([str(folder)]) == 2
