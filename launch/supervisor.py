@@ -72,12 +72,14 @@ class Supervisor:
 
     def __init__(self, graph: Graph, services: list[str], cameras_path: str | None = None,
                  overrides: dict[str, dict] | None = None, duration_s: float | None = None,
-                 table: bool | None = None, log_dir: Path | None = None, pipeline_path: str | None = None):
+                 table: bool | None = None, log_dir: Path | None = None, pipeline_path: str | None = None,
+                 title: str = "kagami up"):
         self.graph = graph
         self.overrides = overrides or {}
         self.duration_s = duration_s
         self.table = sys.stdout.isatty() if table is None else table
         self.log_dir = log_dir
+        self.title = title
         rig, rig_path = resolve_rig(graph, cameras_path)
         graph.check_for_cameras(rig.names)
         self.cameras = rig.names
@@ -218,8 +220,10 @@ class Supervisor:
 
         old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         sub = Subscriber(list(self.graph.status_endpoints(self.cameras, self.services).values()), ["status/"])
-        t0 = time.monotonic()
+        t0 = self._t0 = time.monotonic()
         next_draw = 0.0
+        if self.log_dir is not None:
+            log.info("service logs: %s/<service>.log", self.log_dir)
         try:
             for c in self.children:
                 self._start(c)
@@ -250,7 +254,11 @@ class Supervisor:
     def _draw(self, final: bool = False) -> None:
         text = render_table(self.rows())
         if self.table:
-            sys.stdout.write(("" if final else "\x1b[H\x1b[2J") + text + "\n")
+            elapsed = time.monotonic() - getattr(self, "_t0", time.monotonic())
+            head = (f"{self.title}  {elapsed:.0f} s" + (f" of {self.duration_s:g}" if self.duration_s else "")
+                    + ("" if final else "  (Ctrl-C stops; LAT = capture to receive, p50)")
+                    + (f"\nlogs: {self.log_dir}/<service>.log" if self.log_dir else ""))
+            sys.stdout.write(("" if final else "\x1b[H\x1b[2J") + head + "\n" + text + "\n")
             sys.stdout.flush()
         else:
             log.info("status\n%s", text)

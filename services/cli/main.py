@@ -107,9 +107,15 @@ def cmd_up(args) -> int:
     if cameras is None and isinstance(source, str) and source.startswith("video:"):
         cameras = str(Path(source[len("video:"):]) / "cameras.yaml")
     services = _selected_services(graph, args.only, args.without)
+    table = sys.stdout.isatty() and not args.no_table
+    log_dir = Path(args.log_dir) if args.log_dir else None
+    if table and log_dir is None:  # the live table owns the terminal: service logs go to files
+        log_dir = graph.root / "out" / "logs"
+    title = f"kagami up: {source or graph.service('capture').options.get('source', '?')}"
+    if overrides.get("capture", {}).get("scenario"):
+        title += f" ({overrides['capture']['scenario']})"
     sup = Supervisor(graph, services, cameras_path=cameras, overrides=overrides, duration_s=args.duration,
-                     table=None if not args.no_table else False,
-                     log_dir=Path(args.log_dir) if args.log_dir else None, pipeline_path=args.pipeline)
+                     table=table, log_dir=log_dir, pipeline_path=args.pipeline, title=title)
     return sup.run()
 
 
