@@ -159,7 +159,8 @@ class CameraTracker:
             comp = cv2.compare(seg.labels, int(seg.candidates[k_face].index), cv2.CMP_EQ)
             centre = (face.pos - shift) * s
             r = np.sqrt(face.area / np.pi) * s
-            skin = dominant_skin(seg.small, cv2.erode(comp, _K3), centre, r, 0.3 * face.area * s * s)
+            skin = dominant_skin(seg.small, cv2.erode(comp, _K3), centre, r, 0.3 * face.area * s * s,
+                                 1.5 * face.area * s * s)
             if skin is not None:
                 scene = cv2.bitwise_not(cv2.dilate(comp, _K5, iterations=3))
                 self.skin.seed(seg.small, skin, scene)
@@ -185,7 +186,7 @@ class CameraTracker:
         centre = (np.array([u, v]) - shift) * s
         region = np.zeros(small.shape[:2], np.uint8)
         cv2.circle(region, (int(centre[0]), int(centre[1])), int(3 * r), 255, -1)
-        skin = dominant_skin(small, region, centre, r, 0.25 * area * s * s)
+        skin = dominant_skin(small, region, centre, r, 0.2 * area * s * s, 2.5 * area * s * s)
         if skin is None:
             return
         scene = cv2.bitwise_not(cv2.dilate(skin, _K5, iterations=3))

@@ -3,8 +3,9 @@
 Before anything is learned, skin-like clutter (cardboard, wood, beige walls) passes the permissive
 YCrCb rule as easily as the face does, and may even touch it.  :func:`dominant_skin` picks, inside a
 region, the skin-like colour that dominates *near a given point* (votes weighted by a Gaussian
-around it), then keeps the largest connected patch of pixels of about that colour (hue within
-``dh``, saturation within ``ds``).  Used around the calibrated rest-pose face position for a
+around it), then keeps the connected patch of pixels of about that colour (hue within ``dh``,
+saturation within ``ds``) that is large and near; a patch far too large or too small for a face
+(a wall, a speck) sends it to the next most voted colour.  Used around the calibrated rest-pose face position for a
 tentative model, and inside the tracked face blob for the final one.
 """
 from __future__ import annotations
@@ -18,7 +19,7 @@ _K3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
 
 
 def dominant_skin(bgr: np.ndarray, region: np.ndarray | None, centre, sigma: float,
-                  min_px: float, dh: int = 10, ds: int = 16) -> np.ndarray | None:
+                  min_px: float, max_px: float, dh: int = 10, ds: int = 16, tries: int = 3) -> np.ndarray | None:
     """(H, W) uint8 0/255 mask of the dominant skin-coloured patch near ``centre``, or None.
 
     Args:
@@ -26,8 +27,9 @@ def dominant_skin(bgr: np.ndarray, region: np.ndarray | None, centre, sigma: flo
         region: (H, W) uint8 mask of where to look (None: everywhere).
         centre: (u, v) pixel the face is expected at, in ``bgr``'s pixels.
         sigma: Gaussian vote weight width, pixels (about the face radius).
-        min_px: fewer pixels in the winning patch -> None.
+        min_px, max_px: a patch of fewer or more pixels is not a face (try the next colour).
         dh, ds: hue and saturation tolerance around the winning colour (0..255 units).
+        tries: colours tried, most voted first.
     """
     hsv = to_hsv(bgr)
     perm = permissive_mask(cv2.cvtColor(bgr, cv2.COLOR_BGR2YCrCb))
@@ -43,18 +45,27 @@ def dominant_skin(bgr: np.ndarray, region: np.ndarray | None, centre, sigma: flo
     sb = hsv[ys, xs, 1] // width
     votes = np.bincount(hb.astype(np.int64) * BINS + sb, weights=w, minlength=BINS * BINS)
     votes = cv2.GaussianBlur(votes.reshape(BINS, BINS).astype(np.float32), (0, 0), 1.0)
-    h0, s0 = (np.array(np.unravel_index(int(np.argmax(votes)), votes.shape)) + 0.5) * width
-    d_h = np.abs(((hsv[..., 0].astype(np.int16) - int(h0) + 128) % 256) - 128)
-    d_s = np.abs(hsv[..., 1].astype(np.int16) - int(s0))
+    for _ in range(tries):
+        hi, si = np.unravel_index(int(np.argmax(votes)), votes.shape)
+        if votes[hi, si] <= 0:
+            break
+        votes[max(0, hi - 3):hi + 4, max(0, si - 3):si + 4] = 0      # next try: another colour
+        patch = _patch(hsv, perm, ((hi + 0.5) * width, (si + 0.5) * width), centre, sigma, dh, ds)
+        if patch is not None and min_px <= np.count_nonzero(patch) <= max_px:
+            return patch
+    return None
+
+
+def _patch(hsv, perm, mode, centre, sigma, dh, ds) -> np.ndarray | None:
+    """The connected patch of pixels of about colour ``mode`` (H, S) that best fits near ``centre``."""
+    d_h = np.abs(((hsv[..., 0].astype(np.int16) - int(mode[0]) + 128) % 256) - 128)
+    d_s = np.abs(hsv[..., 1].astype(np.int16) - int(mode[1]))
     near = ((d_h <= dh) & (d_s <= ds)).astype(np.uint8) * 255 & perm
     near = cv2.morphologyEx(near, cv2.MORPH_OPEN, _K3)
     n, lab, stats, cents = cv2.connectedComponentsWithStats(near)
     if n < 2:
         return None
-    # the patch nearest the centre among the big ones (a weight per patch: area x closeness)
     d2 = ((cents[1:, 0] - centre[0]) ** 2 + (cents[1:, 1] - centre[1]) ** 2) / (2.0 * (2 * sigma) ** 2)
     score = stats[1:, cv2.CC_STAT_AREA] * np.exp(-d2)
     best = 1 + int(np.argmax(score))
-    if stats[best, cv2.CC_STAT_AREA] < min_px:
-        return None
     return (lab == best).astype(np.uint8) * 255

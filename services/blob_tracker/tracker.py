@@ -74,6 +74,7 @@ class Track:
     merged: bool = False
     border: bool = False
     merged_frames: int = 0
+    hidden: int = 0
     frames_tracked: int = 0
     template: appearance.Template | None = None
 
@@ -174,7 +175,7 @@ class LabelTracker:
                 continue
             pred = tr.predict()
             sig = (self.sigma_px + 0.5 * float(np.linalg.norm(tr.vel)) + 6.0 * tr.missing
-                   + 4.0 * tr.merged_frames)
+                   + 6.0 * tr.hidden)
             d2 = np.sum((c - pred) ** 2, axis=1) / sig**2
             area_cost = (np.log(a / tr.area) / 0.45) ** 2
             area_cost = np.where((border > 0) | tr.border, 0.2 * area_cost, area_cost)   # partly out of view
@@ -233,12 +234,13 @@ class LabelTracker:
         choice = self._choose(seg, gated)
         self.assigned = [int(x) for x in choice]
         out = {}
+        groups: dict[int, list[int]] = {}
         for t, tr in enumerate(self.tracks):
             k = int(choice[t])
             if k < 0:
                 tr.missing += 1
                 tr.merged = False
-                tr.merged_frames = 0
+                tr.merged_frames = tr.hidden = 0
                 tr.vel = tr.vel * 0.5
                 out[tr.label] = None
                 continue
@@ -250,7 +252,9 @@ class LabelTracker:
                 self._next_id += 1
                 tr.vel = np.zeros(2)
                 tr.frames_tracked = 0
-            if not partners:
+            if partners:
+                groups.setdefault(k, []).append(t)
+            else:
                 new = cand.centroid.astype(float)
                 if not was_lost:
                     tr.vel = 0.5 * tr.vel + 0.5 * (new - tr.pos) if tr.missing == 0 and not tr.merged \
@@ -260,32 +264,81 @@ class LabelTracker:
                 tr.size = np.array(cand.bbox[2:], float)
                 tr.border = bool(cand.border)
                 tr.merged = False
-                tr.merged_frames = 0
+                tr.merged_frames = tr.hidden = 0
                 conf = (0.9 if not cand.border else 0.5) * (0.7 if was_lost else 1.0)
                 if gray is not None and conf >= 0.8 and (tr.template is None or tr.frames_tracked % 3 == 0):
                     tr.template = appearance.grab(gray, seg.labels, cand.index, seg.scale, cand.bbox, new)
                 out[tr.label] = _report(new, cand.area, cand.bbox, cand.orientation_rad, conf, tr.track_id, [])
-            else:
-                biggest = all(tr.area >= self.tracks[LABELS.index(p)].area for p in partners)
-                est = None
-                if not biggest and gray is not None and tr.template is not None:
-                    found = appearance.locate(gray, tr.template, tr.predict(), 0.5 * float(max(tr.size)) + 8)
-                    est = None if found is None else found[0]
-                if est is None:
-                    est = _mean_shift(seg, cand.index, tr.predict(), tr.size)
-                else:
-                    tr.vel = 0.5 * tr.vel + 0.5 * (est - tr.pos)
-                tr.vel = 0.9 * tr.vel
-                tr.pos = est
-                tr.merged = True
-                tr.merged_frames += 1
-                conf = 0.5 if biggest else 0.25
-                w, h = tr.size
-                box = (int(round(est[0] - w / 2)), int(round(est[1] - h / 2)), int(w), int(h))
-                out[tr.label] = _report(est, tr.area, box, cand.orientation_rad, conf, tr.track_id, partners)
             tr.missing = 0
             tr.frames_tracked += 1
+        for k, members in groups.items():
+            out.update(self._merged(members, seg, seg.candidates[k], gray))
         return out
+
+
+    def _merged(self, members: list[int], seg: Segmentation, cand, gray) -> dict:
+        """Update the tracks sharing one blob; label -> report, or None where the blob hides it.
+
+        Each member's appearance template is searched around its prediction (on the shared blob
+        only); two members may not claim the same place (the better match keeps it).  A placed
+        member reports with confidence <= 0.5 (half its match score).  Without a match a dominant
+        member (1.8x the others' area: the face under a hand) takes the local centroid of the blob around its prediction
+        (confidence 0.4); a smaller one is hidden (behind the other hand): kept at its damped
+        prediction and reported missing.
+        """
+        found = {}
+        for t in members:
+            tr = self.tracks[t]
+            f = None
+            if gray is not None and tr.template is not None:
+                f = appearance.locate(gray, tr.template, tr.predict(), 0.5 * float(max(tr.size)) + 8)
+                if f is not None and _label_at(seg, f[0]) != cand.index:
+                    f = None        # a match must lie on the shared blob
+            found[t] = f
+        placed = []
+        for t in sorted(members, key=lambda j: -(found[j][1] if found[j] else -1)):
+            f = found[t]
+            if f is None:
+                continue
+            if any(np.linalg.norm(f[0] - found[j][0]) < 0.5 * min(self.tracks[t].size.min(),
+                                                                  self.tracks[j].size.min()) for j in placed):
+                found[t] = None
+            else:
+                placed.append(t)
+        out = {}
+        for t in members:
+            tr = self.tracks[t]
+            partners = [self.tracks[j].label for j in members if j != t]
+            dominant = all(tr.area >= 1.8 * self.tracks[j].area for j in members if j != t)
+            pred = tr.predict()
+            tr.merged = True
+            tr.merged_frames += 1
+            tr.hidden = 0
+            if found[t] is not None:
+                est, conf = found[t][0], 0.5 * found[t][1]
+                tr.vel = 0.7 * tr.vel + 0.3 * (est - tr.pos)
+            elif dominant:
+                est, conf = _mean_shift(seg, cand.index, pred, tr.size), 0.4
+                tr.vel = 0.7 * tr.vel
+            else:
+                tr.pos = tr.pos + tr.vel
+                tr.vel = 0.9 * tr.vel
+                tr.hidden += 1
+                out[tr.label] = None
+                continue
+            tr.pos = est
+            w, h = tr.size
+            box = (int(round(est[0] - w / 2)), int(round(est[1] - h / 2)), int(w), int(h))
+            out[tr.label] = _report(est, tr.area, box, cand.orientation_rad, conf, tr.track_id, partners)
+        return out
+
+
+def _label_at(seg: Segmentation, p) -> int:
+    """Component label at full-res pixel ``p`` (0 outside the image)."""
+    unit = 1.0 / seg.scale
+    x, y = int(round((p[0] - 0.5 * (unit - 1)) / unit)), int(round((p[1] - 0.5 * (unit - 1)) / unit))
+    h, w = seg.labels.shape
+    return int(seg.labels[y, x]) if 0 <= x < w and 0 <= y < h else 0
 
 
 def _report(c, area, bbox, theta, conf, tid, merged_with) -> dict:
