@@ -247,3 +247,24 @@ def test_sinks_that_never_report_turn_flow_control_off(monkeypatch):
     assert time.monotonic() - t0 < 1.0, "one wait at the start, none per tick nor at the end"
     assert [m.seq for m in node.on("frames/cam0")][-5:] == [1, 2, 3, 4, 5]
     assert node.status.counters["flow_stalls"] == 1 and node.status.counters["first_tick_resends"] >= 1
+
+
+from hypothesis import given, strategies as st  # noqa: E402
+
+
+@given(st.lists(st.floats(0.0, 0.35), min_size=1, max_size=60), st.floats(0.005, 0.1))
+def test_pacer_stays_on_its_grid_and_never_bursts(work_s, period):
+    """Whatever each tick's work takes: deadlines sit on start + k*period, at least one slot apart,
+    and never more than one period in the past (a late tick skips ahead instead of bursting)."""
+    p = Pacer(period, start_s=5.0)
+    now, last = 5.0, None
+    for w in work_s:
+        now += w
+        d = p.deadline(now)
+        k = (d - 5.0) / period
+        assert abs(k - round(k)) < 1e-6
+        if last is not None:
+            assert d >= last + period - 1e-9
+        assert now - d <= period + 1e-9, "never more than one period behind: no catch-up burst"
+        now = max(now, d)   # sleep_until(d)
+        last = d
