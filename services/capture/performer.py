@@ -30,10 +30,6 @@ log = logging.getLogger(__name__)
 SIDES = ("left", "right")
 
 
-class ReachError(ConfigError):
-    """A script asks a hand to go where the arm cannot reach."""
-
-
 def rot_x(deg: float) -> np.ndarray:
     a = np.radians(deg)
     c, s = np.cos(a), np.sin(a)
@@ -84,7 +80,7 @@ class Skeleton:
             scale = 1.0 if height_m is None else float(height_m) / ref
             if not 0.5 < scale < 1.5:
                 raise ConfigError(f"performer height {height_m} m is implausible for a "
-                                  f"{ref} m reference skeleton; give 1.0-2.3 m")
+                                  f"{ref} m reference skeleton; give {0.5 * ref:.2f}-{1.5 * ref:.2f} m")
             rest = {k: np.asarray(v, float) * scale for k, v in doc["joints"].items()}
             lengths = {(a, b): float(n) * scale for a, b, n in doc["links"]}
             offsets = {k: (v["joint"], np.asarray(v["offset"], float) * scale)
@@ -217,14 +213,14 @@ class Performer:
             j[f"{s}_elbow"], j[f"{s}_hand"] = elbow, hand
             palm = self.script.palm_normal(ch, s, anchors)
             hands[s] = hand_frame(elbow, hand, palm, torso[:, 1])
-            points[f"{s}_hand"] = self._measured(f"{s}_hand", j, hands[s])
+            points[f"{s}_hand"] = self._measured(f"{s}_hand", j, torso)
         return Pose(t, ch["phase"], j, points, torso, head, hands, panel, reach)
 
     def _measured(self, name: str, joints: dict, frame: np.ndarray) -> np.ndarray:
+        """A measured point: its joint plus the skeleton's offset in ``frame`` (columns left,
+        forward, up: the head's frame for the face, the torso's for the hands)."""
         joint, off = self.sk.offsets[name]
-        if name == "face":    # offset is in the body frame: x left, y forward, z up
-            return joints[joint] + frame @ off
-        return joints[joint] + off   # the hands' offsets are zero: the palm point is the joint
+        return joints[joint] + frame @ off
 
 
 def two_bone_ik(shoulder: np.ndarray, target: np.ndarray, upper: float, fore: float,
@@ -279,4 +275,4 @@ def hand_frame(elbow: np.ndarray, hand: np.ndarray, palm: np.ndarray, forward: n
 
 
 __all__ = ["Performer", "Pose", "Skeleton", "two_bone_ik", "hand_frame", "minimum_jerk",
-           "rot_x", "rot_y", "rot_z", "ReachError", "SIDES"]
+           "rot_x", "rot_y", "rot_z", "SIDES"]

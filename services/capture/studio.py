@@ -172,7 +172,10 @@ class Studio:
 
     def frame(self, i: int) -> Frame:
         """Frame ``i`` (>= 0) of every camera, with its truth."""
-        i = int(i)
+        try:
+            i = int(i)
+        except (TypeError, ValueError):
+            raise ConfigError(f"studio frame index must be an integer >= 0, got {i!r}") from None
         if i < 0:
             raise ConfigError(f"studio frame index must be >= 0, got {i}")
         t = self.t_of(i)
