@@ -6,6 +6,8 @@
 # subscribes to; `latest` keeps the newest per topic and counts drops, `queue` keeps them all) and
 # its options (checked against the module's OPTIONS: an unknown key is refused).
 #
+# A service with no per-tick output read by nobody (the renderer) ends the pipeline; the families
+# `sink_families()` finds are what a source's `rate: max` flow control follows.
 # Per-camera families publish `<family>/<camera>` (e.g. frames/cam0). A service with
 # `replicas: per_camera` runs one process per camera; replica k binds port + 100*k.
 # Environment overrides (compose, several hosts):
@@ -56,7 +58,7 @@ services:
     outputs:
       targets: {port: 5630}
       scene: {port: 5631}
-      events: {port: 5632}
+      events: {port: 5632, per_tick: false}
 
   pose-synthesiser:
     module: kagami.pose_synthesiser.service

@@ -210,7 +210,7 @@ class Supervisor:
             out.append({"service": c.name, "state": state, "pid": c.proc.pid if c.proc else None,
                         "restarts": c.restarts, **{k: hb.get(k) for k in (
                             "rate_in_hz", "rate_out_hz", "dropped", "malformed", "proc_ms_p50",
-                            "latency_ms_p50", "last_error")}})
+                            "latency_ms_p50", "counters", "last_error")}})
         return out
 
     # --- main loop --------------------------------------------------------------------------

@@ -12,6 +12,7 @@ COLUMNS = [
     ("malformed", "BAD", "{}"),
     ("proc_ms_p50", "PROC ms", "{:.2f}"),
     ("latency_ms_p50", "LAT ms", "{:.1f}"),
+    ("counters", "COUNTERS", "{}"),
     ("last_error", "LAST ERROR", "{}"),
 ]
 
@@ -25,10 +26,17 @@ def _cell(fmt: str, value) -> str:
         return str(value)
 
 
-def render_table(rows: list[dict], max_error: int = 50) -> str:
+def _counters(value) -> str:
+    if not isinstance(value, dict):
+        return ""
+    return " ".join(f"{k}={v:g}" for k, v in value.items() if v)
+
+
+def render_table(rows: list[dict], max_error: int = 50, max_counters: int = 40) -> str:
     """Rows of status values -> an aligned text table (LAT is capture-to-receive, p50)."""
     cells = [[h for _, h, _ in COLUMNS]]
     for r in rows:
+        r = dict(r, counters=_counters(r.get("counters"))[:max_counters])
         line = [_cell(fmt, r.get(key)) for key, _, fmt in COLUMNS]
         line[-1] = line[-1][:max_error]
         cells.append(line)

@@ -32,6 +32,7 @@ class OutputSpec:
     port: int
     per_camera: bool = False
     hwm: int = 100
+    per_tick: bool = True  # one message per capture tick (False: occasional, like events)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,7 +90,7 @@ class Graph:
                 name=name, module=s["module"], host=s.get("host", "127.0.0.1"),
                 status_port=int(s["status_port"]),
                 outputs={f: OutputSpec(f, int(o["port"]), bool(o.get("per_camera", False)),
-                                       int(o.get("hwm", 100)))
+                                       int(o.get("hwm", 100)), bool(o.get("per_tick", True)))
                          for f, o in (s.get("outputs") or {}).items()},
                 inputs={f: InputSpec(f, (i or {}).get("policy", "latest"))
                         for f, i in (s.get("inputs") or {}).items()},
@@ -206,14 +207,15 @@ class Graph:
         return out
 
     def sink_families(self, running: list[str]) -> list[str]:
-        """Families published by running services (not sources) that no running service reads."""
+        """Per-tick families published by running services (not sources) that no running service
+        reads: how far these have got is how far the pipeline has got."""
         read = {f for name in running for f in self.service(name).inputs}
         out = []
         for name in running:
             spec = self.service(name)
             if not spec.inputs:
                 continue  # a source: its own outputs are not the end of the pipeline
-            out += [f for f in spec.outputs if f not in read]
+            out += [f for f, o in spec.outputs.items() if f not in read and o.per_tick]
         return out
 
     def resolve_path(self, path: str | Path) -> Path:

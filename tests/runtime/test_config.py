@@ -20,6 +20,8 @@ def test_endpoints_follow_the_file(doc):
     assert g.connect_endpoints("frames", ["cam0", "cam1"]) == ["tcp://127.0.0.1:5600"]
     assert g.publisher_of("effectors").name == "triangulator"
     assert g.sink_families(["capture", "blob-tracker", "triangulator"]) == ["effectors"]
+    # occasional messages (events) say nothing about how far the ticks have got
+    assert "events" not in g.sink_families(["capture", "blob-tracker", "triangulator", "affordance-engine"])
 
 
 def test_per_camera_replicas_get_their_own_ports(doc):
