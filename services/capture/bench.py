@@ -39,6 +39,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="OpenCV threads (default 1: the figure is for one core)")
     p.add_argument("--save-contact-sheet", metavar="PATH",
                    help="also write a contact sheet of every scenario (PNG)")
+    p.add_argument("--honesty", action="store_true",
+                   help="also check the truth against the drawn skin in every scenario and print it")
+    p.add_argument("--step", type=int, default=5, help="frame step of --honesty (default 5)")
     return p
 
 
@@ -90,6 +93,49 @@ def report(result: dict, fps: float, out=None) -> float:
           f"({need_ms / len(cams):.1f} ms per camera frame); ratio {ratio:.2f}x wall, "
           f"{cpu_ratio:.2f}x CPU ({'keeps up' if ratio >= 1 else 'too slow'})", file=out)
     return ratio
+
+
+def honesty(rig: CameraRig, seed: int = 0, step: int = 5, out=None) -> dict:
+    """Check the truth against the drawn skin (noise-free frames, every ``step``-th frame).
+
+    Prints per scenario: visible part-views, the share whose projected point lies in that part's
+    own drawn region, the share outside all skin, and the centroid error (px) of complete
+    (unoccluded, in-image) regions.  Returns {scenario: {...}}.
+    """
+    from kagami.capture.draw import LABELS
+    from kagami.capture.studio import PARTS, SCENARIOS, Studio
+    out = out or sys.stdout
+    results = {}
+    print(f"{'scenario':<10} {'visible':>8} {'in own':>8} {'no skin':>8} {'complete':>9} "
+          f"{'centroid med px':>16} {'max px':>7}", file=out)
+    for scenario in SCENARIOS:
+        studio = Studio(rig, scenario=scenario, seed=seed, noise=False)
+        n = own = none = 0
+        errs = []
+        for i in range(0, studio.n_frames, max(1, step)):
+            frame = studio.frame(i)
+            masks = studio.part_masks(i)
+            for cam in rig:
+                px = cam.project(np.array([frame.truth["points"][p] for p in PARTS]))
+                for k, part in enumerate(PARTS):
+                    lab = LABELS[part]
+                    ys, xs = np.nonzero(masks[cam.name] == lab)
+                    if frame.truth["visible"][cam.name][part]:
+                        n += 1
+                        u, v = np.rint(px[k]).astype(int)
+                        own += masks[cam.name][v, u] == lab
+                        none += masks[cam.name][v, u] == 0
+                    area = studio.last_areas[cam.name].get(lab, 0.0)
+                    if area > 30 and len(xs) >= 0.995 * area:
+                        errs.append(float(np.hypot(xs.mean() - px[k, 0], ys.mean() - px[k, 1])))
+        errs = np.asarray(errs) if errs else np.full(1, np.nan)
+        results[scenario] = {"visible": n, "in_own": own / max(n, 1), "outside_skin": none / max(n, 1),
+                             "complete": len(errs), "centroid_median_px": float(np.median(errs)),
+                             "centroid_max_px": float(np.max(errs))}
+        r = results[scenario]
+        print(f"{scenario:<10} {n:8d} {100 * r['in_own']:7.2f}% {100 * r['outside_skin']:7.2f}% "
+              f"{len(errs):9d} {r['centroid_median_px']:16.3f} {r['centroid_max_px']:7.3f}", file=out)
+    return results
 
 
 def contact_sheet(rig: CameraRig, seed: int = 0, per_scenario: int = 4, scale: float = 0.5) -> np.ndarray:
@@ -151,6 +197,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"studio {args.scenario}: {len(rig)} cameras from {args.cameras}, built in "
               f"{time.perf_counter() - t0:.2f} s; timing {args.frames} frames, {args.threads} OpenCV thread(s)")
         report(measure(studio, args.frames), args.fps)
+        if args.honesty:
+            honesty(rig, seed=args.seed, step=args.step)
         if args.save_contact_sheet:
             out = Path(args.save_contact_sheet)
             out.parent.mkdir(parents=True, exist_ok=True)

@@ -155,6 +155,7 @@ class Studio:
         self._last: tuple[int, dict[str, np.ndarray]] | None = None
         self.timings_ms: dict[str, float] = {}      # camera -> wall ms its last frame took to draw
         self.cpu_ms: dict[str, float] = {}          # camera -> CPU ms of this thread for it
+        self.last_areas: dict[str, dict] = {}       # camera -> {label: full analytic area, px}
         log.info("studio %s: %d cameras, %.1f s script (%d frames at %.1f fps), seed %d",
                  self.scenario, len(rig), self.duration_s, self.n_frames, self.fps, self.seed)
 
@@ -191,6 +192,7 @@ class Studio:
             images[cam.name] = self._sensor(img, cam.name, i, gain)
             labels[cam.name] = lab
             visible[cam.name] = self._visibility(cam, lab, areas, centres)
+            self.last_areas[cam.name] = areas
             self.timings_ms[cam.name] = (time.perf_counter() - t0) * 1e3
             self.cpu_ms[cam.name] = (time.thread_time() - c0) * 1e3
         self._last = (i, labels)

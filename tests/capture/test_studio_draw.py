@@ -110,6 +110,10 @@ def test_bench_prints_rates_and_writes_a_contact_sheet(tmp_path, capsys):
     img = cv2.imread(str(sheet))
     assert img is not None and img.shape[0] > 400 and img.shape[1] > 1000
     assert bench_main(["--frames", "2", "--cameras", str(tmp_path / "none.yaml")]) == 1
+    assert bench_main(["--frames", "2", "--honesty", "--step", "120"]) == 0
+    out = capsys.readouterr().out
+    rows = [line.split() for line in out.splitlines() if line.split()[:1] == ["turntable"]]
+    assert rows and rows[-1][2] == "100.00%" and rows[-1][3] == "0.00%"
 
 
 def test_small_camera_is_drawn_at_its_own_scale():
