@@ -148,12 +148,15 @@ def accuracy(args) -> int:
     model = PanelModel.load(config_dir() / "panel.yaml")
     print(f"accuracy on the synthetic studio: rig {args.rig} ({len(rig)} cameras), source {args.source}"
           + (f" ({args.noise_px} px noise, {100 * args.outliers:.0f}% wild blobs)" if args.source == "projected" else "")
-          + (f", {args.wrong} blobs 40 px off" if args.wrong else ""))
+          + (f", {args.wrong} blobs 40 px off" if args.wrong else "")
+          + (", no motion gate" if args.no_gate else ", motion gate on"))
     print(f"{'scenario':<11}{'point':<11}{'RMS cm':>8}{'median':>8}{'p95':>8}{'present':>9}{'frames':>8}")
     worst = 0.0
     for scen in scenarios:
         studio = Studio(rig, scen, seed=args.seed)
-        core = EffectorsCore(rig, max_reprojection_px=args.max_reprojection_px, panel=model)
+        from .service import GATE_DEFAULTS
+        core = EffectorsCore(rig, max_reprojection_px=args.max_reprojection_px, panel=model,
+                             motion_gate=None if args.no_gate else GATE_DEFAULTS)
         rng = np.random.default_rng(args.seed)
         trackers = None
         if args.source == "tracker":
@@ -232,6 +235,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--frames", type=int, help="accuracy: at most this many frames per scenario")
     p.add_argument("--stride", type=int, default=1, help="accuracy: every n-th frame (projected source only)")
     p.add_argument("--max-reprojection-px", type=float, default=6.0)
+    p.add_argument("--no-gate", action="store_true", help="accuracy: without the motion gate")
     args = p.parse_args(argv)
     if not args.accuracy:
         speed(args.groups, args.repeat, args.seed)

@@ -16,7 +16,7 @@ from kagami.runtime.cameras import CameraRig
 from kagami.runtime.errors import MessageError
 
 from .panel import PanelEstimator, PanelModel
-from .smoothing import OneEuroFilter
+from .smoothing import MotionGate, OneEuroFilter
 from .triangulate import Triangulator
 
 log = logging.getLogger(__name__)
@@ -75,16 +75,19 @@ class EffectorsCore:
         panel: the panel model (None: no panel estimate).
         panel_method: "triangulate" or "pnp" (see :mod:`kagami.triangulator.panel`).
         smoothing: None or {min_cutoff, beta, d_cutoff, max_gap_s} for a One Euro filter.
+        motion_gate: None or {max_accel_m_s2, slack_m, relock_frames, max_gap_s} for a
+            :class:`~kagami.triangulator.smoothing.MotionGate` (points that jump are missing).
     """
 
     def __init__(self, rig: CameraRig, max_reprojection_px: float = 6.0,
                  panel: PanelModel | None = None, panel_method: str = "triangulate",
-                 smoothing: Mapping | None = None):
+                 smoothing: Mapping | None = None, motion_gate: Mapping | None = None):
         self.rig = rig
         self.names = rig.names
         self.triangulator = Triangulator(list(rig), max_reprojection_px=max_reprojection_px)
         self.panel = PanelEstimator(list(rig), panel, panel_method, max_reprojection_px) if panel else None
         self.filter = OneEuroFilter(len(PARTS), **dict(smoothing)) if smoothing is not None else None
+        self.gate = MotionGate(len(PARTS), **dict(motion_gate)) if motion_gate is not None else None
         self.rejected_views = 0
 
     def points(self, blobs: Mapping[str, tuple[np.ndarray, np.ndarray]]):
@@ -109,11 +112,15 @@ class EffectorsCore:
         tri = self.points(blobs)
         self.rejected_views += int(tri.rejected.sum())
         positions = tri.points
+        present = tri.present
+        if self.gate is not None:
+            present = present & self.gate(stamp_ns * 1e-9, positions)
+            positions = np.where(present[:, None], positions, np.nan)
         if self.filter is not None:
             positions = self.filter(stamp_ns * 1e-9, positions)
         points = {}
         for i, part in enumerate(PARTS):
-            if not tri.present[i]:
+            if not present[i]:
                 points[part] = None
                 continue
             points[part] = {"position": _vec(positions[i]), "residual_px": float(tri.residual_px[i]),

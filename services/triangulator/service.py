@@ -7,8 +7,8 @@ it carries the group's seq and the capture's stamp_ns).  The loop waits at most 
 message, so a group whose views do not all come leaves at its deadline.
 
 A malformed message (unknown camera, bad centroid or corners) is counted as malformed and skipped.
-Gauges: ``join.<counter>`` (groups, complete, deadline, superseded, late_dropped, duplicates) and the
-count ``rejected_views``.
+Gauges: ``join.<counter>`` (groups, complete, deadline, superseded, late_dropped, duplicates),
+``motion_gated`` (points dropped by the motion gate) and the count ``rejected_views``.
 """
 from __future__ import annotations
 
@@ -32,6 +32,7 @@ OPTIONS = {
     "stamp_tolerance_ms": 15.0,   # join=stamp: widest stamp difference within a group
     "max_reprojection_px": 6.0,   # a view further off than this is rejected
     "smoothing": None,            # None | {min_cutoff: Hz, beta: Hz per m/s, d_cutoff: Hz, max_gap_s}
+    "motion_gate": {},            # None | {max_accel_m_s2, slack_m, relock_frames, max_gap_s}: jumps -> missing
     "panel": "panel.yaml",        # the marker panel (relative to config/), or None for no panel
     "panel_method": "triangulate",  # triangulate (corners + Kabsch) | pnp (per view, fused)
     "cameras": None,              # a cameras.yaml overriding the pipeline's rig
@@ -39,6 +40,7 @@ OPTIONS = {
 }
 
 SMOOTHING_DEFAULTS = {"min_cutoff": 1.0, "beta": 10.0, "d_cutoff": 1.0, "max_gap_s": 0.5}
+GATE_DEFAULTS = {"max_accel_m_s2": 20.0, "slack_m": 0.03, "relock_frames": 3, "max_gap_s": 0.5}
 
 
 def build(options: dict, rig: CameraRig | None) -> tuple[EffectorsCore, ViewJoiner]:
@@ -60,9 +62,16 @@ def build(options: dict, rig: CameraRig | None) -> tuple[EffectorsCore, ViewJoin
         smoothing = {**SMOOTHING_DEFAULTS, **smoothing}
         log.info("smoothing: One Euro %s; it lags %.0f ms at rest, %.0f ms at 0.5 m/s, %.0f ms at 1 m/s",
                  smoothing, *(1000 * lag_s(v, smoothing["min_cutoff"], smoothing["beta"]) for v in (0, 0.5, 1)))
+    gate = options.get("motion_gate")
+    if gate is not None:
+        if not isinstance(gate, dict) or set(gate) - set(GATE_DEFAULTS):
+            raise ConfigError(f"triangulator option motion_gate={gate!r}: give null (off) or a map with "
+                              f"keys among {', '.join(GATE_DEFAULTS)}")
+        gate = {**GATE_DEFAULTS, **gate}
     try:
         core = EffectorsCore(rig, max_reprojection_px=float(options["max_reprojection_px"]),
-                             panel=panel, panel_method=options["panel_method"], smoothing=smoothing)
+                             panel=panel, panel_method=options["panel_method"], smoothing=smoothing,
+                             motion_gate=gate)
         joiner = ViewJoiner(join=options["join"], deadline_ms=float(options["deadline_ms"]),
                             stamp_tolerance_ms=float(options["stamp_tolerance_ms"]),
                             cameras=rig.names, kinds=("blobs",))
@@ -117,6 +126,8 @@ def run(node, ctx) -> None:
             if core.rejected_views != rejected:
                 node.count("rejected_views", core.rejected_views - rejected)
                 rejected = core.rejected_views
+            if core.gate is not None:
+                node.gauge("motion_gated", core.gate.rejected)
     if node.running:  # the input ended (a test, a finite replay): what is pending still goes out
         for group in joiner.flush():
             publish_group(node, core, group)

@@ -1,4 +1,7 @@
-"""Optional temporal smoothing of the triangulated points: the One Euro filter (Casiez et al. 2012).
+"""Temporal filters of the triangulated points: One Euro smoothing (Casiez et al. 2012, optional)
+and a motion gate (:class:`MotionGate`) that rejects impossible jumps.
+
+One Euro:
 
 Each point is low-passed with a cutoff that rises with its speed: ``fc = min_cutoff + beta * |v|``
 (``fc`` in Hz, ``|v|`` the point's filtered speed in m/s, so ``beta`` is in Hz per m/s).  Slow points
@@ -104,3 +107,57 @@ class OneEuroFilter:
         self.dx[~present] = 0.0
         self.t = t_s
         return out
+
+
+class MotionGate:
+    """Rejects a triangulated point that jumped further than a body part can move.
+
+    Each point is predicted at constant velocity from its last two accepted positions; a new
+    position further than ``slack_m + max_accel_m_s2 * dt^2`` from the prediction is rejected
+    (reported missing: it is two views agreeing on a wrong point, e.g. a wild blob shifted along
+    the epipolar line, which no reprojection test can see).  After ``relock_frames`` rejections in
+    a row, or a gap longer than ``max_gap_s``, the new position is taken as it is (the gate never
+    locks a point out for long).  At 30 fps the defaults allow 5.2 cm off the prediction; the
+    synthetic studio's scripts stay below 1 m/s and 4.3 m/s².
+
+    Args:
+        n_points: P.
+        max_accel_m_s2: largest plausible acceleration, m/s².
+        slack_m: measurement noise allowance, metres.
+        relock_frames: rejections in a row after which a position is accepted anyway.
+        max_gap_s: a longer gap restarts the point.
+    """
+
+    def __init__(self, n_points: int, max_accel_m_s2: float = 20.0, slack_m: float = 0.03,
+                 relock_frames: int = 3, max_gap_s: float = 0.5):
+        if max_accel_m_s2 <= 0 or slack_m < 0 or relock_frames < 1:
+            raise ValueError("motion gate needs max_accel_m_s2 > 0, slack_m >= 0, relock_frames >= 1")
+        self.a_max, self.slack, self.relock = float(max_accel_m_s2), float(slack_m), int(relock_frames)
+        self.max_gap_s = float(max_gap_s)
+        self.p = np.full((n_points, 3), np.nan)     # last accepted position
+        self.v = np.full((n_points, 3), np.nan)     # velocity between the last two accepted
+        self.t = np.full(n_points, np.nan)          # time of the last accepted position
+        self.strikes = np.zeros(n_points, dtype=int)
+        self.rejected = 0
+
+    def __call__(self, t_s: float, points: np.ndarray) -> np.ndarray:
+        """(P,) bool: which of the (P, 3) points (NaN = missing) pass; updates the state."""
+        points = np.asarray(points, dtype=np.float64)
+        present = np.isfinite(points).all(axis=1)
+        dt = t_s - self.t
+        fresh = ~np.isfinite(self.p).all(axis=1) | ~(dt > 0) | (dt > self.max_gap_s)
+        v = np.where(np.isfinite(self.v), self.v, 0.0)
+        pred = self.p + v * np.where(np.isfinite(dt), dt, 0.0)[:, None]
+        with np.errstate(invalid="ignore"):
+            off = np.linalg.norm(points - pred, axis=1)
+            near = off <= self.slack + self.a_max * dt ** 2 * np.where(np.isfinite(self.v).all(axis=1), 1, 4)
+        accept = present & (fresh | near | (self.strikes + 1 >= self.relock))
+        reject = present & ~accept
+        self.strikes = np.where(reject, self.strikes + 1, np.where(accept, 0, self.strikes))
+        self.rejected += int(reject.sum())
+        with np.errstate(invalid="ignore"):
+            new_v = np.where((accept & ~fresh)[:, None], (points - self.p) / dt[:, None], np.nan)
+        self.v = np.where(accept[:, None], new_v, self.v)
+        self.p = np.where(accept[:, None], points, self.p)
+        self.t = np.where(accept, t_s, self.t)
+        return accept

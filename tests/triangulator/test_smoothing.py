@@ -39,3 +39,19 @@ def test_missing_points_and_gaps_restart():
 def test_bad_settings_are_refused():
     with pytest.raises(ValueError, match="min_cutoff > 0"):
         OneEuroFilter(1, min_cutoff=0)
+
+
+def test_motion_gate_rejects_jumps_and_relocks():
+    from kagami.triangulator.smoothing import MotionGate
+    g = MotionGate(1, relock_frames=3)
+    dt = 1 / 30
+    for k in range(5):   # moving at 0.6 m/s
+        assert g(k * dt, np.array([[0.6 * k * dt, 0, 1.0]]))[0]
+    assert not g(5 * dt, np.array([[0.6 * 5 * dt + 0.12, 0, 1.0]]))[0]   # 12 cm off: rejected
+    assert g(6 * dt, np.array([[0.6 * 6 * dt, 0, 1.0]]))[0]              # back on track
+    for k in (7, 8):
+        assert not g(k * dt, np.array([[0.5, 0.5, 1.0]]))[0]
+    assert g(9 * dt, np.array([[0.5, 0.5, 1.0]]))[0]                      # third strike: relocked
+    assert g(2.0, np.array([[-1.0, 0, 0]]))[0]                            # after a gap: fresh
+    assert not g(2.0 + dt, np.array([[np.nan] * 3]))[0]
+    assert g.rejected == 3
