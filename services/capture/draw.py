@@ -123,7 +123,7 @@ class ViewRenderer:
 
         Args:
             prims: ellipsoids and capsules, world frame.
-            panel: None or {corners: (4, 3) world TL TR BR BL, normal: (3,), shade_normal}.
+            panel: None or {corners: (4, 3) world TL TR BR BL, normal: (3,) front-face normal}.
             panel_texture: uint8 (h, w, 3) BGR texture of the panel's front face.
         Returns:
             image uint8 (H, W, 3) (no noise), labels uint8 (H, W) (0 none, 1 face, 2 left hand,
@@ -151,8 +151,9 @@ class ViewRenderer:
         if panel is not None and np.isfinite(px[npanel:]).all() and (cz[npanel:] > 0.05).all():
             self._panel(img, zbuf, labels, panel, panel_texture, px[npanel:])
         for p, i in zip(prims, idx):
-            if not np.isfinite(px[i]).all() or cz[i] < 0.05:
-                continue
+            n = 7 if isinstance(p, Ellipsoid) else 2
+            if not np.isfinite(px[i:i + n]).all() or (cz[i:i + n] < 0.05).any():
+                continue                       # (partly) behind the camera: not drawn
             if isinstance(p, Ellipsoid):
                 area = self._ellipsoid(img, zbuf, labels, p, px[i:i + 7], cz[i])
                 if p.label:

@@ -234,3 +234,15 @@ def test_scene_colours_are_skin_like_where_intended():
         assert skin(colours[name]) and skin(colours[name], 0.65), name
     for name in ("poster", "binder", "plant", "performer_shirt", "performer_collar"):
         assert not skin(colours[name]), name
+
+
+def test_cameras_in_odd_places_do_not_break_drawing():
+    """A camera amid the performer (primitives behind it or straddling its plane) still draws."""
+    inside = Camera.look_at("inside", eye=(0.0, -0.25, 1.2), target=(0.0, -1.0, 1.0))
+    close = Camera.look_at("close", eye=(0.1, -0.35, 1.0), target=(0.0, 0.0, 1.0))
+    above = Camera.look_at("above", eye=(0.0, -0.3, 2.2), target=(0.0, -0.3, 0.7), up=(0, 1, 0))
+    studio = Studio(CameraRig([inside, close, above]), scenario="tea", seed=0)
+    for i in range(0, studio.n_frames, 60):
+        frame = studio.frame(i)
+        assert all(img.shape == (480, 640, 3) for img in frame.images.values())
+    assert not any(frame.truth["visible"]["inside"].values())     # it looks away from the person
