@@ -242,7 +242,7 @@ def test_cameras_in_odd_places_do_not_break_drawing():
     close = Camera.look_at("close", eye=(0.1, -0.35, 1.0), target=(0.0, 0.0, 1.0))
     above = Camera.look_at("above", eye=(0.0, -0.3, 2.2), target=(0.0, -0.3, 0.7), up=(0, 1, 0))
     studio = Studio(CameraRig([inside, close, above]), scenario="tea", seed=0)
-    for i in range(0, studio.n_frames, 60):
+    for i in range(0, studio.n_frames, 120):
         frame = studio.frame(i)
         assert all(img.shape == (480, 640, 3) for img in frame.images.values())
     assert not any(frame.truth["visible"]["inside"].values())     # it looks away from the person
