@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import re
 import time
 from pathlib import Path
 
@@ -125,11 +126,18 @@ class Studio:
         if not isinstance(rig, CameraRig) or len(rig) == 0:
             raise ConfigError("Studio needs a CameraRig with at least one camera "
                               "(e.g. CameraRig.load('config/cameras/studio.yaml'))")
-        if not fps or fps <= 0:
+        try:
+            fps, seed = float(fps), int(seed)
+        except (TypeError, ValueError):
+            raise ConfigError(f"studio fps and seed must be numbers, got {fps!r} and {seed!r}") from None
+        if not fps > 0:
             raise ConfigError(f"studio fps must be positive, got {fps}")
-        self.rig, self.scenario, self.seed, self.fps = rig, str(scenario), int(seed), float(fps)
-        if self.scenario not in SCENARIOS and not (config_dir() / "studio" / f"{scenario}.yaml").is_file():
-            raise ConfigError(f"unknown studio scenario {scenario!r}; pick one of {', '.join(SCENARIOS)}")
+        self.rig, self.scenario, self.seed, self.fps = rig, str(scenario), seed, fps
+        if self.scenario not in SCENARIOS and not (
+                re.fullmatch(r"[A-Za-z0-9_-]+", self.scenario)
+                and (config_dir() / "studio" / f"{self.scenario}.yaml").is_file()):
+            raise ConfigError(f"unknown studio scenario {scenario!r}; pick one of {', '.join(SCENARIOS)} "
+                              "(or add config/studio/<name>.yaml)")
         self.scene = load_scene()
         look = self.scene["performer"]
         self.skeleton = Skeleton.load(height_m or look.get("height_m"))
