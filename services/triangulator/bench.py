@@ -234,7 +234,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--wrong", metavar="CAM", help="shift this camera's blobs by 40 px")
     p.add_argument("--frames", type=int, help="accuracy: at most this many frames per scenario")
     p.add_argument("--stride", type=int, default=1, help="accuracy: every n-th frame (projected source only)")
-    p.add_argument("--max-reprojection-px", type=float, default=6.0)
+    p.add_argument("--max-reprojection-px", type=float, default=3.0)
     p.add_argument("--no-gate", action="store_true", help="accuracy: without the motion gate")
     args = p.parse_args(argv)
     if not args.accuracy:

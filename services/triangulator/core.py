@@ -79,7 +79,7 @@ class EffectorsCore:
             :class:`~kagami.triangulator.smoothing.MotionGate` (points that jump are missing).
     """
 
-    def __init__(self, rig: CameraRig, max_reprojection_px: float = 6.0,
+    def __init__(self, rig: CameraRig, max_reprojection_px: float = 3.0,
                  panel: PanelModel | None = None, panel_method: str = "triangulate",
                  smoothing: Mapping | None = None, motion_gate: Mapping | None = None):
         self.rig = rig

@@ -161,7 +161,7 @@ class PanelEstimator:
     """
 
     def __init__(self, cameras: Sequence[Camera], model: PanelModel, method: str = "triangulate",
-                 max_reprojection_px: float = 6.0):
+                 max_reprojection_px: float = 3.0):
         if method not in ("triangulate", "pnp"):
             raise ConfigError(f"panel method must be 'triangulate' or 'pnp', got {method!r}")
         self.cameras = {c.name: c for c in cameras}

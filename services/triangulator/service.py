@@ -30,7 +30,7 @@ OPTIONS = {
     "join": "seq",                # seq: cameras share capture ticks | stamp: nearest stamp_ns
     "deadline_ms": 40.0,          # a group waits this long after its first view for the others
     "stamp_tolerance_ms": 15.0,   # join=stamp: widest stamp difference within a group
-    "max_reprojection_px": 6.0,   # a view further off than this is rejected
+    "max_reprojection_px": 3.0,   # a view further off than this is rejected (see below)
     "smoothing": None,            # None | {min_cutoff: Hz, beta: Hz per m/s, d_cutoff: Hz, max_gap_s}
     "motion_gate": {},            # None | {max_accel_m_s2, slack_m, relock_frames, max_gap_s}: jumps -> missing
     "panel": "panel.yaml",        # the marker panel (relative to config/), or None for no panel
@@ -39,6 +39,9 @@ OPTIONS = {
     "poll_ms": 5.0,               # longest wait for a message before checking deadlines
 }
 
+# Why 3 px: with 1-1.5 px of centroid noise the two-view residual stays under 3 px (no point is lost,
+# `kagami bench triangulator --accuracy --source projected --noise-px 1.5`), while the studio's
+# partly occluded hands give 3-5 px residuals with 2-5 cm 3D errors (end to end through the tracker).
 SMOOTHING_DEFAULTS = {"min_cutoff": 1.0, "beta": 10.0, "d_cutoff": 1.0, "max_gap_s": 0.5}
 GATE_DEFAULTS = {"max_accel_m_s2": 20.0, "slack_m": 0.03, "relock_frames": 3, "max_gap_s": 0.5}
 

@@ -98,7 +98,7 @@ class Triangulator:
             default: on the studio rigs it changes the 3D error by < 1 % and costs a third more.
     """
 
-    def __init__(self, cameras: Sequence[Camera], max_reprojection_px: float = 6.0,
+    def __init__(self, cameras: Sequence[Camera], max_reprojection_px: float = 3.0,
                  min_views: int = 2, refine: bool = False):
         if min_views < 2:
             raise ValueError("min_views must be at least 2: one ray does not fix a point")
