@@ -9,8 +9,7 @@ Every link ``(i, j)`` of rest length ``r_ij`` is a stiff spring.  One sweep:
    each joint takes the mean of its links' corrections, over-relaxed; torso joints are heavy);
 3. the other constraints of the same loop: a soft pull toward unreachable targets; the torso as a
    solid body (its joints re-placed rigidly each sweep, hinged at the pinned pelvis or hanging
-   from the head, its yaw following the shoulder line and weakly drawn toward the way the user
-   faces); the torso as a solid the elbows and free hands cannot enter; an elbow that does not
+   from the head, its yaw drawn toward the way the user faces, ``facing_stiffness``); the torso as a solid the elbows and free hands cannot enter; an elbow that does not
    bend backwards nor fold straight across the body;
 4. pinned joints (the measured ones) keep their measurement: their inverse mass is zero.
 
@@ -48,7 +47,9 @@ class RelaxParams:
     stiffness: K·Δf as the fraction of a link's length error corrected per sweep, (0, 1].
     over_relax: factor on the averaged Jacobi correction (1 = plain averaging; < 2).
     torso_inverse_mass: how far the arms' springs move torso joints, relative to arm joints.
-    facing_stiffness: fraction per sweep by which the torso's yaw returns to ``forward_ref``.
+    facing_stiffness: fraction per sweep by which the torso's yaw returns to ``forward_ref`` (1: the
+        yaw is the reference's, the synthesiser's estimate from the face; below 1 the arms' pull on
+        the shoulders turns the torso too; on the studio both give the same accuracy).
     elbow_out, elbow_back: the elbow's weight direction leans this much outward and back.
     elbow_cone, inward_cone: cosines beyond which an elbow bending toward forward-up (backwards)
         or straight inward across the body is reflected to the natural side.
@@ -59,12 +60,12 @@ class RelaxParams:
 
     max_iterations: int = 200
     tolerance_m: float = 0.001
-    settle_m: float = 0.0003
+    settle_m: float = 0.0005
     gravity_step: float = 0.01
     stiffness: float = 1.0
-    over_relax: float = 1.5
+    over_relax: float = 1.7
     torso_inverse_mass: float = 0.25
-    facing_stiffness: float = 0.1
+    facing_stiffness: float = 1.0
     elbow_out: float = 0.2
     elbow_back: float = 0.15
     elbow_cone: float = 0.5
@@ -166,6 +167,9 @@ class Relaxer:
         self.torso_height = math.dist(rest[self._head], rest[self._pel])
         f0 = body_frame(rest[self._pel], rest[self._head], (0.0, -1.0, 0.0), _sub(rest[self._ls], rest[self._rs]), 0.0)
         self.torso_off = {j: tuple(_dot(_sub(rest[j], rest[self._pel]), f) for f in f0) for j in self.torso}
+        self._torso_all = [(j, *o) for j, o in self.torso_off.items()]
+        self._colliders = [(j, arm[5]) for arm in self.arms for j in (arm[1], arm[2])]
+        self._written = sorted({j for j, *_ in self._torso_all} | {j for j, _ in self._colliders})
         self._cache: dict = {}
 
     def _matrices(self, pinned: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -188,68 +192,74 @@ class Relaxer:
             hit = self._cache[key] = (G, grav, ~pinned)
         return hit
 
-    # --- constraints (P is modified in place; Q is P as nested lists) ------------------------
-    def _place_torso(self, P, Q, fwd, k_ref: float, pinned) -> tuple:
+    # --- constraints (on Q, P as nested lists; the caller writes Q back) -----------------------
+    def _place_torso(self, Q, fwd, k_ref: float, pinned) -> tuple:
         """Re-place the torso joints rigidly: axis pelvis -> head, yaw from the shoulder line
         (blended by ``k_ref`` toward facing ``fwd``); hinged at the pelvis when it is pinned (or
-        the head is not), else hanging from the head.  Returns the body frame."""
+        the head is not), else hanging from the head.  Returns the body frame (left, forward, up)."""
         frame = body_frame(Q[self._pel], Q[self._head], fwd, _sub(Q[self._ls], Q[self._rs]), k_ref)
+        (l0, l1, l2), (f0, f1, f2), (u0, u1, u2) = frame
         if pinned[self._pel] or not pinned[self._head]:
-            origin = Q[self._pel]
+            o0, o1, o2 = Q[self._pel]
         else:
-            origin = _comb(Q[self._head], (-self.torso_height, frame[2]))
-        for j, (x, y, z) in self.torso_off.items():
-            if not pinned[j]:
-                Q[j] = _comb(origin, (x, frame[0]), (y, frame[1]), (z, frame[2]))
-                P[j] = Q[j]
+            h, H = Q[self._head], self.torso_height
+            o0, o1, o2 = h[0] - H * u0, h[1] - H * u1, h[2] - H * u2
+        for j, x, y, z in self._torso_all:
+            if pinned[j]:
+                continue
+            Q[j] = [o0 + x * l0 + y * f0 + z * u0, o1 + x * l1 + y * f1 + z * u1, o2 + x * l2 + y * f2 + z * u2]
         return frame
 
-    def _collide_torso(self, P, Q, frame, free) -> None:
+    def _collide_torso(self, Q, frame, free) -> None:
         """Push elbows and free hands out of the torso: an elliptic cylinder from pelvis to neck,
         semi-axes (torso_half_width, torso_half_depth) across the body."""
         left, fwd, up = frame
         pel = Q[self._pel]
         height = _dot(_sub(Q[self._neck], pel), up)
         A, B = self.torso_ab
-        for _, e, h, _, _, sign in self.arms:
-            for j in (e, h):
-                if not free[j]:
-                    continue
-                rel = _sub(Q[j], pel)
-                x, y, z = _dot(rel, left), _dot(rel, fwd), _dot(rel, up)
-                e2 = (x / A) ** 2 + (y / B) ** 2
-                if not 0.0 < z < height or e2 >= 1.0:
-                    continue
-                if e2 < 1e-8:                        # on the axis: out to its own side
-                    x, y, e2 = sign * 1e-3, 0.0, (1e-3 / A) ** 2
-                f = 1.0 / math.sqrt(e2)
-                Q[j] = _comb(pel, (x * f, left), (y * f, fwd), (z, up))
-                P[j] = Q[j]
+        for j, sign in self._colliders:
+            if not free[j]:
+                continue
+            rel = _sub(Q[j], pel)
+            z = _dot(rel, up)
+            if not 0.0 < z < height:
+                continue
+            x, y = _dot(rel, left), _dot(rel, fwd)
+            e2 = (x / A) ** 2 + (y / B) ** 2
+            if e2 >= 1.0:
+                continue
+            if e2 < 1e-8:                            # on the axis: out to its own side
+                x, y, e2 = sign * 1e-3, 0.0, (1e-3 / A) ** 2
+            f = 1.0 / math.sqrt(e2)
+            Q[j] = _comb(pel, (x * f, left), (y * f, fwd), (z, up))
 
-    def _elbow_hinge(self, P, Q, frame, free) -> None:
+    def _elbow_hinge(self, Q, frame, free) -> None:
         """An elbow may not bend backwards: its offset from the shoulder-hand line may not point
         toward the body's forward-up beyond ``elbow_cone`` (cosine), nor straight inward across
         the body beyond ``inward_cone``; such an offset is reflected about the plane through the
         line (link lengths unchanged)."""
-        n = _norm(_comb(frame[1], (1.0, frame[2])))
+        left, fwd, up = frame
+        n = _norm((fwd[0] + up[0], fwd[1] + up[1], fwd[2] + up[2]))
+        cone, inward_cone = self.p.elbow_cone, self.p.inward_cone
         for s, e, h, _, _, sign in self.arms:
             if not free[e]:
                 continue
-            axis = _norm(_sub(Q[h], Q[s]))
-            off = _sub(Q[e], Q[s])
-            perp = _perp(off, axis)
+            S = Q[s]
+            axis = _norm(_sub(Q[h], S))
+            off = _sub(Q[e], S)
+            t = _dot(off, axis)
+            perp = (off[0] - t * axis[0], off[1] - t * axis[1], off[2] - t * axis[2])
             plen = math.sqrt(_dot(perp, perp))
             moved = False
-            for direction, cone in ((n, self.p.elbow_cone), ((-sign * frame[0][0], -sign * frame[0][1],
-                                                              -sign * frame[0][2]), self.p.inward_cone)):
-                d_p = _norm(_perp(direction, axis))
+            for d, c in ((n, cone), ((-sign * left[0], -sign * left[1], -sign * left[2]), inward_cone)):
+                d_p = _norm(_perp(d, axis))
                 along = _dot(perp, d_p)
-                if along > cone * plen:
-                    perp = tuple(_comb(perp, (-2.0 * along, d_p)))
+                if along > c * plen:
+                    perp = (perp[0] - 2.0 * along * d_p[0], perp[1] - 2.0 * along * d_p[1],
+                            perp[2] - 2.0 * along * d_p[2])
                     moved = True
             if moved:
-                Q[e] = _comb(Q[s], (_dot(off, axis), axis), (1.0, perp))
-                P[e] = Q[e]
+                Q[e] = [S[0] + t * axis[0] + perp[0], S[1] + t * axis[1] + perp[1], S[2] + t * axis[2] + perp[2]]
 
     def _elbow_gravity(self, grav: np.ndarray, frame, free) -> np.ndarray:
         """The gravity step with each free elbow's weight leaning outward and back."""
@@ -287,22 +297,26 @@ class Relaxer:
         free_l = free.tolist()
         D, r = self.D, self.r
         Q = P.tolist()
-        frame = self._place_torso(P, Q, fwd, 0.0, pinned)
+        frame = self._place_torso(Q, fwd, 0.0, pinned)
+        P = np.array(Q)
+        grav = self._elbow_gravity(grav0, frame, free_l)     # the body turns little within a frame
+        rows = self._written
         settled = False
         it = 0
         while it < p.max_iterations:
             it += 1
             prev = P.copy()
-            P += self._elbow_gravity(grav0, frame, free_l)
+            P += grav
             if len(s_idx):
                 P[s_idx] += p.soft_pull * (s_pos - P[s_idx])
             d = D @ P
             length = np.sqrt(np.einsum("ij,ij->i", d, d))
             P += G @ (d * ((length - r) / np.maximum(length, 1e-12))[:, None])
             Q = P.tolist()
-            frame = self._place_torso(P, Q, fwd, p.facing_stiffness, pinned)
-            self._collide_torso(P, Q, frame, free_l)
-            self._elbow_hinge(P, Q, frame, free_l)
+            frame = self._place_torso(Q, fwd, p.facing_stiffness, pinned)
+            self._collide_torso(Q, frame, free_l)
+            self._elbow_hinge(Q, frame, free_l)
+            P[rows] = [Q[j] for j in rows]
             if np.abs(P - prev).max() < p.settle_m:
                 settled = True
                 break
@@ -319,7 +333,7 @@ class Relaxer:
         hand follows its forearm).  Every link then has its length to rounding error."""
         P = np.where(np.isfinite(P), P, self.sk.rest)
         Q = P.tolist()
-        frame = self._place_torso(P, Q, fwd, 0.0, pinned)
+        frame = self._place_torso(Q, fwd, 0.0, pinned)
         for s, e, h, l1, l2, sign in self.arms:
             S, E, H = Q[s], Q[e], Q[h]
             v = _sub(H, S)

@@ -53,6 +53,14 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / n if n > 1e-12 else np.array([0.0, -1.0, 0.0])
 
 
+def head_from_face(face: np.ndarray, heading: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """(3,) head centre from the face point (3,), the horizontal unit ``heading`` (3,) the face
+    looks along, and the face's body-frame ``offset`` (3,: left, forward, up; metres); the head is
+    taken upright (its pitch and roll cannot be seen from one point)."""
+    left = np.array([-heading[1], heading[0], 0.0])          # up x forward
+    return face - (offset[0] * left + offset[1] * heading + offset[2] * np.array([0.0, 0.0, 1.0]))
+
+
 def parse_points(points) -> dict[str, np.ndarray | None]:
     """``{face|left_hand|right_hand: (3,) float or None}`` from a message's ``points`` map.
 
@@ -105,6 +113,7 @@ class PoseSynthesiser:
         self.last_seen: dict[str, tuple[float, np.ndarray]] = {}
         self.problems: list[str] = []
         self.heading = np.array([0.0, -1.0, 0.0])
+        self.pins: dict[str, np.ndarray] = {}       # the last frame's pinned joints (name -> (3,))
         if opts["face_heading"] not in ("pelvis", "torso"):
             raise ConfigError(f"face_heading {opts['face_heading']!r}: use 'pelvis' or 'torso'")
 
@@ -162,6 +171,7 @@ class PoseSynthesiser:
             pins[j] = target
         k = float(self.opts["torso_follows_face"])
         facing = _unit(np.array([0.0, -1.0, 0.0]) * (1.0 - k) + self.heading * k)
+        self.pins = {sk.names[j]: p for j, p in pins.items()}
         res = self.relaxer.solve(init, pins, forward_ref=facing)
         if not np.all(np.isfinite(res.pose)):               # never publish NaN: start again cold
             log.error("relaxation produced a non-finite pose; restarting from the rest pose")
@@ -194,9 +204,7 @@ class PoseSynthesiser:
         if face is not None:
             fwd = self._heading(face, frame, init)
             self.heading = fwd
-            left = np.array([-fwd[1], fwd[0], 0.0])             # up x forward
-            off = self.sk.offsets["face"][1]
-            head = face - (off[0] * left + off[1] * fwd + off[2] * np.array([0.0, 0.0, 1.0]))
+            head = head_from_face(face, fwd, self.sk.offsets["face"][1])
             self.last_seen["face"] = (t_s, head)
             flag = {"tracked": True, "holding": False}
         elif "face" in self.last_seen:
@@ -238,7 +246,7 @@ class PoseSynthesiser:
         pts = parse_points(body.get("points"))
         names, self.problems = self.postures.update(body.get("postures"))
         res, flags, _ = self.solve(pts, t_s)
-        pos, q, _, length = self.fitter.fit(res.pose)
+        pos, q, length = self.fitter.fit(res.pose)
         sk = self.sk
         links = {name: {"from": sk.names[a], "to": sk.names[b], "position": pos[i].tolist(),
                         "rotation": q[i].tolist(), "length": float(length[i])}

@@ -37,8 +37,8 @@ def test_min_rotation_maps_u_onto_v_including_opposites():
 
 def test_rest_pose_fits_the_rest_frames():
     f = Fitter(SK)
-    pos, q, R, length = f.fit(SK.rest)
-    np.testing.assert_allclose(R, f.rest_frames, atol=1e-12)
+    pos, q, length = f.fit(SK.rest)
+    np.testing.assert_allclose(quat_to_matrix(q), f.rest_frames, atol=1e-12)
     np.testing.assert_allclose(length, SK.lengths, atol=1e-12)
     np.testing.assert_allclose(pos, (SK.rest[SK.link_a] + SK.rest[SK.link_b]) / 2)
 
