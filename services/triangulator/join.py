@@ -16,9 +16,9 @@ of the group's first view (unsynchronised cameras).  A view for a group that alr
 joined: it is counted in ``late_dropped``.
 
 Which streams are expected is learned: a (camera, kind) stream is expected while it delivered to one
-of the last ``expect_window`` emitted groups (or if it is listed in ``cameras``×``kinds``), so a
-camera that stops sending stops delaying every group after a few deadlines, and one that comes back
-is waited for again.  Times are monotonic nanoseconds supplied by the caller (``now_ns``).
+of the last ``expect_window`` emitted groups (``cameras``×``kinds`` start out expected), so a camera
+that stops sending stops delaying every group after a few deadlines, and one that comes back is
+waited for again.  Times are monotonic nanoseconds supplied by the caller (``now_ns``).
 """
 from __future__ import annotations
 
@@ -76,8 +76,8 @@ class ViewJoiner:
         join: "seq" or "stamp".
         deadline_ms: how long after its first view a group waits for the rest.
         stamp_tolerance_ms: join="stamp": the widest stamp difference within one group.
-        cameras: cameras always expected (with ``kinds``); others are learned as they appear.
-        kinds: the stream kinds always expected from ``cameras``.
+        cameras: cameras expected from the start (with ``kinds``); others are learned as they appear.
+        kinds: the stream kinds expected from ``cameras`` from the start.
         expect_window: a learned stream stays expected while it delivered to one of this many of
             the latest emitted groups.
         max_pending: most groups held at once (the oldest leaves early, as superseded).
@@ -91,11 +91,11 @@ class ViewJoiner:
         self.join = join
         self.deadline_ns = int(deadline_ms * 1e6)
         self.tolerance_ns = int(stamp_tolerance_ms * 1e6)
-        self.fixed = {(c, k) for c in (cameras or ()) for k in kinds}
         self.expect_window = int(expect_window)
         self.max_pending = int(max_pending)
         self.pending: list[Group] = []           # in key order
-        self._last_seen: dict[tuple[str, str], int] = {}   # stream -> index of the last group it fed
+        # stream -> index of the last group it fed (the given cameras count as just seen)
+        self._last_seen: dict[tuple[str, str], int] = {(c, k): 0 for c in (cameras or ()) for k in kinds}
         self._emitted = 0
         self._last_key: int | None = None
         self.counters = {"groups": 0, "complete": 0, "deadline": 0, "superseded": 0,
@@ -105,8 +105,7 @@ class ViewJoiner:
     # --- what is expected ---------------------------------------------------------------------
     def expected(self) -> set[tuple[str, str]]:
         """The (camera, kind) streams a group waits for."""
-        recent = {s for s, i in self._last_seen.items() if self._emitted - i < self.expect_window}
-        return recent | self.fixed
+        return {s for s, i in self._last_seen.items() if self._emitted - i < self.expect_window}
 
     def _late(self, group: Group) -> list[str]:
         return sorted({c for c, k in self.expected() if k not in group.views.get(c, {})})

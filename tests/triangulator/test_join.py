@@ -94,3 +94,19 @@ def test_flush_emits_everything_pending():
     j.add(v("cam0", 1), 0)
     j.add(v("cam0", 2), 0)
     assert [g.key for g in j.flush()] == [1, 2] and j.pending == []
+
+
+def test_a_dead_rig_camera_stops_delaying_groups():
+    j = ViewJoiner(cameras=["cam0", "cam1", "cam2"], deadline_ms=30, expect_window=3)
+    t, reasons = 0, []
+    for seq in range(6):
+        j.add(v("cam0", seq), t * MS)
+        out = j.add(v("cam1", seq), t * MS) + j.poll((t + 30) * MS)
+        reasons.append(out[0].reason)
+        t += 40
+    assert reasons[:3] == ["deadline"] * 3 and reasons[3:] == ["complete"] * 3
+    j.add(v("cam2", 6), t * MS)            # it comes back: waited for again
+    j.add(v("cam0", 6), t * MS)
+    assert j.add(v("cam1", 6), t * MS)[0].reason == "complete"
+    j.add(v("cam0", 7), (t + 40) * MS)
+    assert j.add(v("cam1", 7), (t + 40) * MS) == []
