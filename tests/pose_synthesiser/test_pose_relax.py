@@ -77,7 +77,9 @@ def test_missing_hand_hangs_from_its_shoulder():
 
 def test_unseated_torso_hangs_from_the_head():
     head = SK.rest[IX["head"]] + np.array([0.1, -0.05, 0.0])
-    P = Relaxer(SK).solve(SK.rest, pins(left=None, right=None, head=head, seated=False)).pose
+    r, P = Relaxer(SK), SK.rest
+    for _ in range(3):                           # a few frames: the pendulum settles, warm-started
+        P = r.solve(P, pins(left=None, right=None, head=head, seated=False)).pose
     below = P[IX["pelvis"]] - head
     assert abs(below[0]) < 0.02 and abs(below[1]) < 0.02 and below[2] < -0.6
 
