@@ -160,7 +160,7 @@ def moments(rig):
     for scenario in SCENARIOS:
         studio = Studio(rig, scenario=scenario, seed=0, noise=False)
         rows = []
-        for i in range(0, studio.n_frames, 4):
+        for i in range(0, studio.n_frames, 6):
             frame = studio.frame(i)
             labels = studio.part_masks(i)
             p = frame.truth["points"]
@@ -175,7 +175,7 @@ def moments(rig):
                 out_l |= not inside[1]
                 out_r |= not inside[2]
             rows.append((frame.truth["phase"], crossed, over, out_l, out_r))
-        out[scenario] = (rows, 4 / studio.fps)
+        out[scenario] = (rows, 6 / studio.fps)
     return out
 
 
