@@ -50,7 +50,8 @@ class Group:
         first_arrival_ns: ``now_ns`` when the first view arrived.
         latest: the view that arrived last (the parent of what is made from the group).
         reason: "complete", "deadline", "superseded" or "flush".
-        late_views: expected cameras that had not delivered all their streams when it left.
+        late_views: expected cameras whose ``primary`` stream had not arrived when it left.
+        late_streams: every expected (camera, kind) that had not arrived.
     """
 
     key: int
@@ -59,6 +60,7 @@ class Group:
     latest: View
     reason: str = ""
     late_views: list[str] = dataclasses.field(default_factory=list)
+    late_streams: list[tuple[str, str]] = dataclasses.field(default_factory=list)
 
     @property
     def cameras(self) -> list[str]:
@@ -81,11 +83,12 @@ class ViewJoiner:
         expect_window: a learned stream stays expected while it delivered to one of this many of
             the latest emitted groups.
         max_pending: most groups held at once (the oldest leaves early, as superseded).
+        primary: the stream kind whose absence makes a camera a late view (``late_views``).
     """
 
     def __init__(self, join: str = "seq", deadline_ms: float = 40.0, stamp_tolerance_ms: float = 15.0,
                  cameras: Iterable[str] | None = None, kinds: Iterable[str] = ("blobs",),
-                 expect_window: int = 5, max_pending: int = 16):
+                 expect_window: int = 5, max_pending: int = 16, primary: str = "blobs"):
         if join not in ("seq", "stamp"):
             raise ValueError(f"join must be 'seq' or 'stamp', got {join!r}")
         self.join = join
@@ -93,6 +96,7 @@ class ViewJoiner:
         self.tolerance_ns = int(stamp_tolerance_ms * 1e6)
         self.expect_window = int(expect_window)
         self.max_pending = int(max_pending)
+        self.primary = primary
         self.pending: list[Group] = []           # in key order
         # stream -> index of the last group it fed (the given cameras count as just seen)
         self._last_seen: dict[tuple[str, str], int] = {(c, k): 0 for c in (cameras or ()) for k in kinds}
@@ -100,15 +104,15 @@ class ViewJoiner:
         self._last_key: int | None = None
         self.counters = {"groups": 0, "complete": 0, "deadline": 0, "superseded": 0,
                          "flush": 0,
-                         "late_dropped": 0, "duplicates": 0}
+                         "late_dropped": 0, "duplicates": 0, "late_streams": 0}
 
     # --- what is expected ---------------------------------------------------------------------
     def expected(self) -> set[tuple[str, str]]:
         """The (camera, kind) streams a group waits for."""
         return {s for s, i in self._last_seen.items() if self._emitted - i < self.expect_window}
 
-    def _late(self, group: Group) -> list[str]:
-        return sorted({c for c, k in self.expected() if k not in group.views.get(c, {})})
+    def _late(self, group: Group) -> list[tuple[str, str]]:
+        return sorted((c, k) for c, k in self.expected() if k not in group.views.get(c, {}))
 
     def _complete(self, group: Group) -> bool:
         return all(k in group.views.get(c, {}) for c, k in self.expected())
@@ -183,7 +187,8 @@ class ViewJoiner:
         leaving, self.pending = self.pending[:idx + 1], self.pending[idx + 1:]
         for g in leaving:
             g.reason = reason if g is group else "superseded"
-            g.late_views = self._late(g)
+            g.late_streams = self._late(g)
+            g.late_views = sorted({c for c, k in g.late_streams if k == self.primary})
             self._emitted += 1
             for cam, kinds in g.views.items():
                 for kind in kinds:
@@ -191,4 +196,5 @@ class ViewJoiner:
             self._last_key = g.key if self._last_key is None else max(self._last_key, g.key)
             self.counters["groups"] += 1
             self.counters[g.reason] += 1
+            self.counters["late_streams"] += len(g.late_streams)
         return leaving

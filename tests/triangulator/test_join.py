@@ -50,7 +50,8 @@ def test_a_silent_camera_stops_delaying_groups():
     assert len(j.add(v("cam1", 0), 0)) == 1
     j.add(v("cam0", 1), 40 * MS)
     assert j.add(v("cam1", 1), 40 * MS) == []      # waits for cam0's markers
-    assert j.poll(70 * MS)[0].late_views == ["cam0"]
+    late = j.poll(70 * MS)[0]
+    assert late.late_streams == [("cam0", "markers")] and late.late_views == []
     # after expect_window groups without them, markers are no longer waited for
     t = 100
     for seq in range(2, 2 + j.expect_window + 1):
