@@ -148,7 +148,9 @@ def contact_sheet(rig: CameraRig, seed: int = 0, per_scenario: int = 4, scale: f
         for ph, a, b in studio.script.phase_intervals():
             first.setdefault(ph, 0.5 * (a + b))
         times = [first[ph] for ph in SHEET_PHASES if ph in first]
-        times += list(np.linspace(0.15, 0.85, per_scenario) * studio.duration_s)
+        for t in np.linspace(0.15, 0.85, per_scenario) * studio.duration_s:
+            if all(abs(t - u) > 2.0 for u in times):
+                times.append(float(t))
         times = sorted(times[:per_scenario])
         cells = []
         for t in times:
