@@ -3,8 +3,9 @@
 For every scenario, the performer's true measured points (face, hands; optionally with seeded
 noise like the triangulator's) drive the paper's relaxation frame by frame, warm-started from the
 previous frame and cold (from the rest pose every frame), and a FABRIK solver on the same pins.
-Printed per scenario and solver: µs per frame (median, p90) and iterations per frame, warm and
-cold; elbow and shoulder errors against the truth (median, p90, cm); the largest link-length error
+Printed per scenario and solver: µs per frame (median wall time, p90, and median CPU time of the
+process: on a loaded machine wall time includes waiting for a core) and iterations per frame, warm
+and cold; elbow and shoulder errors against the truth (median, p90, cm); the largest link-length error
 (mm); and the fitting's µs per frame.  ``--plot`` draws the elbow error over time,
 ``--draw`` a few poses (front and side views, truth beside the result).
 """
@@ -47,6 +48,7 @@ def studio_frames(scenario: str, fps: float, seed: int, frames: int | None = Non
 class Run:
     """Per-frame figures of one solver on one scenario (times µs, errors m)."""
     us: list = dataclasses.field(default_factory=list)
+    cpu_us: list = dataclasses.field(default_factory=list)
     iterations: list = dataclasses.field(default_factory=list)
     elbow: list = dataclasses.field(default_factory=list)       # per frame: (left, right)
     shoulder: list = dataclasses.field(default_factory=list)
@@ -54,8 +56,9 @@ class Run:
     fit_us: list = dataclasses.field(default_factory=list)
     poses: list = dataclasses.field(default_factory=list)
 
-    def add(self, us, it, pose, ix, truth, link_err):
+    def add(self, us, it, pose, ix, truth, link_err, cpu_us=float("nan")):
         self.us.append(us)
+        self.cpu_us.append(cpu_us)
         self.iterations.append(it)
         self.elbow.append([np.linalg.norm(pose[ix[j]] - truth[j]) for j in ELBOWS])
         self.shoulder.append([np.linalg.norm(pose[ix[j]] - truth[j]) for j in SHOULDERS])
@@ -75,25 +78,27 @@ def evaluate(frames: list, options: dict, noise_m: float, seed: int) -> dict[str
     rng = np.random.default_rng(seed)
     runs = {k: Run() for k in ("relax warm", "relax cold", "fabrik warm", "fabrik cold")}
     sk, ix = synth.sk, synth.ix
+    clock, cpu = time.perf_counter, time.process_time
     for t, truth in frames:
         pts = noisy_points(truth, rng, noise_m)
-        t0 = time.perf_counter()
+        t0, c0 = clock(), cpu()
         res, _, _ = synth.solve(pts, t, warm=True)
-        t1 = time.perf_counter()
+        t1, c1 = clock(), cpu()
         synth.fitter.fit(res.pose)
-        t2 = time.perf_counter()
-        runs["relax warm"].add((t1 - t0) * 1e6, res.iterations, res.pose, ix, truth, res.residual_m)
+        t2 = clock()
+        runs["relax warm"].add((t1 - t0) * 1e6, res.iterations, res.pose, ix, truth, res.residual_m, (c1 - c0) * 1e6)
         runs["relax warm"].fit_us.append((t2 - t1) * 1e6)
-        t0 = time.perf_counter()
+        t0, c0 = clock(), cpu()
         rc, _, _ = cold.solve(pts, t, warm=False)
-        runs["relax cold"].add((time.perf_counter() - t0) * 1e6, rc.iterations, rc.pose, ix, truth, rc.residual_m)
+        runs["relax cold"].add((clock() - t0) * 1e6, rc.iterations, rc.pose, ix, truth, rc.residual_m,
+                               (cpu() - c0) * 1e6)
         pins = synth.pins                                   # FABRIK gets the very same pins
         hands = {h: pins.get(h) for h in ("left_hand", "right_hand")}
         for name, solver, warm in (("fabrik warm", fab_w, True), ("fabrik cold", fab_c, False)):
-            t0 = time.perf_counter()
+            t0, c0 = clock(), cpu()
             P, it = solver.solve(pins["head"], hands, warm=warm)
-            us = (time.perf_counter() - t0) * 1e6
-            runs[name].add(us, it, P, ix, truth, float(np.abs(sk.link_errors(P)).max()))
+            us, cpu_us = (clock() - t0) * 1e6, (cpu() - c0) * 1e6
+            runs[name].add(us, it, P, ix, truth, float(np.abs(sk.link_errors(P)).max()), cpu_us)
     return runs
 
 
@@ -103,15 +108,24 @@ def _pct(values, q) -> float:
 
 def report(scenario: str, runs: dict[str, Run], out=sys.stdout) -> None:
     print(f"\n{scenario}: {len(runs['relax warm'].us)} frames", file=out)
-    print(f"  {'solver':<12} {'us/frame':>9} {'p90':>7} {'iter':>5} {'p90':>4}  {'elbow cm':>8} {'p90':>5}"
+    print(f"  {'solver':<12} {'us/frame':>9} {'p90':>7} {'cpu us':>7} {'iter':>5} {'p90':>4}  {'elbow cm':>8} {'p90':>5}"
           f"  {'shoulder cm':>11} {'p90':>5}  {'link err mm':>11}", file=out)
     for name, r in runs.items():
         e, s = np.ravel(r.elbow) * 100, np.ravel(r.shoulder) * 100
-        print(f"  {name:<12} {np.median(r.us):9.0f} {_pct(r.us, 90):7.0f} {np.median(r.iterations):5.0f} "
+        print(f"  {name:<12} {np.median(r.us):9.0f} {_pct(r.us, 90):7.0f} {np.median(r.cpu_us):7.0f} "
+              f"{np.median(r.iterations):5.0f} "
               f"{_pct(r.iterations, 90):4.0f}  {np.median(e):8.2f} {_pct(e, 90):5.2f}  {np.median(s):11.2f} "
               f"{_pct(s, 90):5.2f}  {r.link_err * 1000:11.4f}", file=out)
     fit = runs["relax warm"].fit_us
     print(f"  body-part fitting: {np.median(fit):.0f} us/frame (p90 {_pct(fit, 90):.0f})", file=out)
+
+
+def _load() -> str:
+    try:
+        import os
+        return " ".join(f"{v:.1f}" for v in os.getloadavg()) + f" on {os.cpu_count()} cores"
+    except OSError:
+        return "unknown"
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -152,13 +166,17 @@ def main(argv: list[str] | None = None) -> int:
         print("\nall scenarios:")
         for name, rs in every.items():
             us = np.concatenate([r.us for r in rs])
+            cpu = np.concatenate([r.cpu_us for r in rs])
             e = np.concatenate([np.ravel(r.elbow) for r in rs]) * 100
             its = np.concatenate([r.iterations for r in rs])
-            print(f"  {name:<12} {np.median(us):6.0f} us/frame (p90 {_pct(us, 90):.0f}), {np.median(its):.0f} "
-                  f"iterations/frame, elbow error median {np.median(e):.2f} cm, p90 {_pct(e, 90):.2f} cm")
+            print(f"  {name:<12} {np.median(us):6.0f} us/frame (p90 {_pct(us, 90):.0f}; cpu {np.median(cpu):.0f}), "
+                  f"{np.median(its):.0f} iterations/frame (p90 {_pct(its, 90):.0f}), elbow error median "
+                  f"{np.median(e):.2f} cm, p90 {_pct(e, 90):.2f} cm")
         warm = np.concatenate([r.us for r in every["relax warm"]])
+        cpu = np.concatenate([r.cpu_us for r in every["relax warm"]])
         print(f"goal: under 500 us per frame warm -> {'met' if np.median(warm) < 500 else 'NOT met'} "
-              f"(median {np.median(warm):.0f} us)")
+              f"(median {np.median(warm):.0f} us wall, {np.median(cpu):.0f} us cpu; load average "
+              f"{_load()})")
         if args.plot or args.draw:
             from .plots import draw_poses, plot_errors
             if args.plot:

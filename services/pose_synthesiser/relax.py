@@ -121,18 +121,28 @@ def body_frame(pelvis, top, forward_ref, left_hint=None, k_ref: float = 1.0) -> 
     Its left is ``left_hint`` (e.g. the shoulder line) made orthogonal to the axis, blended by
     ``k_ref`` with the left of a user facing ``forward_ref``; unit 3-tuples.
     """
-    up = _norm(_sub(top, pelvis))
-    ref = _norm(_cross(up, forward_ref))
-    if ref == (0.0, 0.0, 0.0):                      # facing straight up or down: any left will do
-        ref = _norm(_cross(up, (0.0, -1.0, 0.0) if abs(up[1]) < 0.9 else (1.0, 0.0, 0.0)))
-    left = ref
+    ux, uy, uz = top[0] - pelvis[0], top[1] - pelvis[1], top[2] - pelvis[2]
+    n = math.sqrt(ux * ux + uy * uy + uz * uz)
+    ux, uy, uz = (ux / n, uy / n, uz / n) if n > 1e-12 else (0.0, 0.0, 1.0)
+    fx, fy, fz = forward_ref
+    lx, ly, lz = uy * fz - uz * fy, uz * fx - ux * fz, ux * fy - uy * fx        # up x forward
+    n = math.sqrt(lx * lx + ly * ly + lz * lz)
+    if n < 1e-9:                                    # facing straight up or down: any left will do
+        return body_frame(pelvis, top, (0.0, -1.0, 0.0) if abs(uy) < 0.9 else (1.0, 0.0, 0.0), left_hint, k_ref)
+    lx, ly, lz = lx / n, ly / n, lz / n
     if left_hint is not None and k_ref < 1.0:
-        hint = _norm(_perp(left_hint, up))
-        if hint != (0.0, 0.0, 0.0):
-            left = _norm(_comb((0.0, 0.0, 0.0), (1.0 - k_ref, hint), (k_ref, ref)))
-            if left == (0.0, 0.0, 0.0):
-                left = ref
-    return left, _cross(left, up), up
+        hx, hy, hz = left_hint
+        t = hx * ux + hy * uy + hz * uz
+        hx, hy, hz = hx - t * ux, hy - t * uy, hz - t * uz
+        n = math.sqrt(hx * hx + hy * hy + hz * hz)
+        if n > 1e-9:
+            a, b = (1.0 - k_ref) / n, k_ref
+            mx, my, mz = a * hx + b * lx, a * hy + b * ly, a * hz + b * lz
+            n = math.sqrt(mx * mx + my * my + mz * mz)
+            if n > 1e-9:
+                lx, ly, lz = mx / n, my / n, mz / n
+    left, up = (lx, ly, lz), (ux, uy, uz)
+    return left, (ly * uz - lz * uy, lz * ux - lx * uz, lx * uy - ly * ux), up
 
 
 class Relaxer:
@@ -172,11 +182,13 @@ class Relaxer:
         self._written = sorted({j for j, *_ in self._torso_all} | {j for j, _ in self._colliders})
         self._cache: dict = {}
 
-    def _matrices(self, pinned: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(N, L) correction matrix G (link vectors -> joint moves), (N, 3) gravity step, (N,) free."""
-        key = pinned.tobytes()
+    def _matrices(self, key: tuple) -> tuple:
+        """For the pinned joints ``key`` (sorted indices): (N, L) correction matrix G (link vectors
+        -> joint moves), (N, 3) gravity step, free flags and pinned flags (lists of N bools)."""
         hit = self._cache.get(key)
         if hit is None:
+            pinned = np.zeros(self.sk.n_joints, dtype=bool)
+            pinned[list(key)] = True
             w = np.where(pinned, 0.0, self.inv_mass)
             wa, wb = w[self.a], w[self.b]
             tot = np.maximum(wa + wb, 1e-12)
@@ -189,7 +201,7 @@ class Relaxer:
             G[self.a, m] -= self.p.stiffness * wa / tot * scale[self.a]
             G[self.b, m] += self.p.stiffness * wb / tot * scale[self.b]
             grav = GRAVITY[None, :] * (self.p.gravity_step * (~pinned))[:, None]
-            hit = self._cache[key] = (G, grav, ~pinned)
+            hit = self._cache[key] = (G, grav, (~pinned).tolist(), pinned.tolist())
         return hit
 
     # --- constraints (on Q, P as nested lists; the caller writes Q back) -----------------------
@@ -244,22 +256,27 @@ class Relaxer:
         for s, e, h, _, _, sign in self.arms:
             if not free[e]:
                 continue
-            S = Q[s]
-            axis = _norm(_sub(Q[h], S))
-            off = _sub(Q[e], S)
-            t = _dot(off, axis)
-            perp = (off[0] - t * axis[0], off[1] - t * axis[1], off[2] - t * axis[2])
-            plen = math.sqrt(_dot(perp, perp))
+            S, E, H = Q[s], Q[e], Q[h]
+            ax, ay, az = H[0] - S[0], H[1] - S[1], H[2] - S[2]
+            na = math.sqrt(ax * ax + ay * ay + az * az)
+            if na < 1e-9:
+                continue
+            ax, ay, az = ax / na, ay / na, az / na
+            ox, oy, oz = E[0] - S[0], E[1] - S[1], E[2] - S[2]
+            t = ox * ax + oy * ay + oz * az
+            px, py, pz = ox - t * ax, oy - t * ay, oz - t * az           # elbow offset off the line
+            plen = math.sqrt(px * px + py * py + pz * pz)
             moved = False
             for d, c in ((n, cone), ((-sign * left[0], -sign * left[1], -sign * left[2]), inward_cone)):
-                d_p = _norm(_perp(d, axis))
-                along = _dot(perp, d_p)
-                if along > c * plen:
-                    perp = (perp[0] - 2.0 * along * d_p[0], perp[1] - 2.0 * along * d_p[1],
-                            perp[2] - 2.0 * along * d_p[2])
+                da = d[0] * ax + d[1] * ay + d[2] * az
+                dn = math.sqrt(max(1.0 - da * da, 0.0))                  # |d off the line|
+                along = px * d[0] + py * d[1] + pz * d[2]                # = (offset . d_perp) * dn
+                if dn > 1e-9 and along > c * plen * dn:
+                    k = 2.0 * along / (dn * dn)                          # reflect about the plane
+                    px, py, pz = px - k * (d[0] - da * ax), py - k * (d[1] - da * ay), pz - k * (d[2] - da * az)
                     moved = True
             if moved:
-                Q[e] = [S[0] + t * axis[0] + perp[0], S[1] + t * axis[1] + perp[1], S[2] + t * axis[2] + perp[2]]
+                Q[e] = [S[0] + t * ax + px, S[1] + t * ay + py, S[2] + t * az + pz]
 
     def _elbow_gravity(self, grav: np.ndarray, frame, free) -> np.ndarray:
         """The gravity step with each free elbow's weight leaning outward and back."""
@@ -267,7 +284,8 @@ class Relaxer:
         for _, e, _, _, _, sign in self.arms:
             if free[e]:
                 g = _comb(tuple(GRAVITY), (self.p.elbow_out * sign, frame[0]), (-self.p.elbow_back, frame[1]))
-                grav[e] = np.array(g) * (self.p.gravity_step / math.sqrt(_dot(g, g)))
+                k = self.p.gravity_step / math.sqrt(_dot(g, g))
+                grav[e] = (g[0] * k, g[1] * k, g[2] * k)
         return grav
 
     # --- the solve ---------------------------------------------------------------------------
@@ -281,22 +299,22 @@ class Relaxer:
         p = self.p
         t_end = time.perf_counter() + p.time_cap_s
         fwd = (0.0, -1.0, 0.0) if forward_ref is None else tuple(float(v) for v in forward_ref)
-        P = np.array(init, dtype=np.float64, copy=True)
-        pinned = np.zeros(len(P), dtype=bool)
+        Q = init.tolist()
         for j, x in pins.items():
-            P[j] = x
-            pinned[j] = True
-        if pinned[self._pel] and pinned[self._head]:
-            d = P[self._head] - P[self._pel]
-            n = float(np.linalg.norm(d))
-            P[self._head] = P[self._pel] + (d / n if n > 1e-9 else np.array([0.0, 0.0, 1.0])) * self.torso_height
-        soft = soft or {}
-        s_idx = np.array(list(soft), dtype=int)
-        s_pos = np.array([soft[j] for j in s_idx]).reshape(-1, 3)
-        G, grav0, free = self._matrices(pinned)
-        free_l = free.tolist()
+            Q[j] = [float(x[0]), float(x[1]), float(x[2])]
+        G, grav0, free_l, pinned = self._matrices(tuple(sorted(pins)))
+        if pinned[self._pel] and pinned[self._head]:      # the head where the rigid torso reaches
+            pel, head = Q[self._pel], Q[self._head]
+            d = _norm(_sub(head, pel))
+            if d == (0.0, 0.0, 0.0):
+                d = (0.0, 0.0, 1.0)
+            Q[self._head] = _comb(pel, (self.torso_height, d))
+        if soft:
+            s_idx = np.array(list(soft), dtype=int)
+            s_pos = np.array([soft[j] for j in s_idx], dtype=np.float64).reshape(-1, 3)
+        else:
+            s_idx = s_pos = None
         D, r = self.D, self.r
-        Q = P.tolist()
         frame = self._place_torso(Q, fwd, 0.0, pinned)
         P = np.array(Q)
         grav = self._elbow_gravity(grav0, frame, free_l)     # the body turns little within a frame
@@ -307,7 +325,7 @@ class Relaxer:
             it += 1
             prev = P.copy()
             P += grav
-            if len(s_idx):
+            if s_idx is not None:
                 P[s_idx] += p.soft_pull * (s_pos - P[s_idx])
             d = D @ P
             length = np.sqrt(np.einsum("ij,ij->i", d, d))
@@ -327,11 +345,12 @@ class Relaxer:
         residual = float(np.abs(self.sk.link_errors(P)).max())
         return RelaxResult(P, it, residual, settled and residual <= p.tolerance_m, settled)
 
-    def project(self, P: np.ndarray, pinned: np.ndarray, fwd=(0.0, -1.0, 0.0)) -> np.ndarray:
+    def project(self, P: np.ndarray, pinned, fwd=(0.0, -1.0, 0.0)) -> np.ndarray:
         """The final projection (no gravity): the torso placed rigidly, each elbow moved to the
         nearest point of the circle its two links allow between shoulder and a pinned hand (a free
         hand follows its forearm).  Every link then has its length to rounding error."""
-        P = np.where(np.isfinite(P), P, self.sk.rest)
+        if not np.isfinite(P).all():
+            P = np.where(np.isfinite(P), P, self.sk.rest)
         Q = P.tolist()
         frame = self._place_torso(Q, fwd, 0.0, pinned)
         for s, e, h, l1, l2, sign in self.arms:
