@@ -11,7 +11,7 @@ from kagami.calibration.board import Board
 from kagami.runtime.cameras import CameraRig
 from kagami.runtime.errors import CalibrationError
 
-from conftest import BOARD, TABLE_ORIGIN
+from calib_helpers import BOARD, TABLE_ORIGIN
 
 
 def angle_deg(Ra, Rb):

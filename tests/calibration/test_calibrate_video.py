@@ -8,7 +8,7 @@ from kagami.calibration.board import Board
 from kagami.calibration.calibrate import FLIP
 from kagami.calibration.synthetic import ViewRenderer, board_pose_in_camera, random_board_poses
 
-from conftest import BOARD, TABLE_ORIGIN
+from calib_helpers import BOARD, TABLE_ORIGIN
 
 
 def test_video_folder_with_world_frame(truth_rig, tmp_path, capsys):

@@ -5,7 +5,7 @@ import pytest
 
 from kagami.triangulator.triangulate import Triangulator, closest_point
 
-from conftest import body_points, observe
+from tri_helpers import body_points, observe
 
 
 def rms_cm(a, b):
