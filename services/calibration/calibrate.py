@@ -4,7 +4,10 @@ Input: per camera, the board detections of its images keyed by *moment* (views o
 in different cameras share a key: the file stem or the video frame index).
 
 1. Intrinsics per camera: ``cv2.calibrateCamera`` over its views (k1 k2 p1 p2, k3 fixed at 0 unless
-   asked for), which also gives the board's pose in every view.
+   asked for); views it fits badly (a far, small board caught on the wrong branch of the planar
+   pose ambiguity) are left out and the fit repeated; then every view's board pose is solved again
+   with the final intrinsics, trying both planar branches (IPPE), and views that still do not fit
+   are ignored.
 2. Extrinsics: the reference camera (the first, in natural order) is fixed; every other camera's
    pose relative to one already placed comes from the views both saw: the board poses give one
    relative pose per shared view; their robust mean (views more than 3× the median angle away
@@ -13,10 +16,11 @@ in different cameras share a key: the file stem or the video frame index).
    Cameras are placed breadth-first through the pairs sharing the most views.
 3. Bundle adjustment of all intrinsics, extrinsics and board poses together
    (:mod:`kagami.calibration.bundle`).
-4. World frame: the board lying on the table in a view of one camera (``world_key``): its plane is
-   z = ``world_origin[2]``, +Z up (out of the table, i.e. the board frame turned 180° about its x),
-   the board's origin corner at ``world_origin``.  Without one, the reference camera's first view
-   of the board is used (then Z is only "up" if that board lay flat).
+4. World frame: the board lying flat on the table, seen by one camera or more at one moment (its
+   pose fitted to all those views at once): its plane is z = ``world_origin[2]``, +Z up (out of the
+   table: the board frame turned 180° about its x), the board's origin corner at ``world_origin``.
+   Without one, the reference camera's first view of the board is used (then Z is only "up" if
+   that board lay flat).
 
 Every problem raises :class:`CalibrationError` saying what was wrong and what to do.
 """
