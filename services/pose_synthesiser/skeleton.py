@@ -150,21 +150,42 @@ def _true_up(rest: np.ndarray, a: np.ndarray, b: np.ndarray, lengths: np.ndarray
 class HeightEstimator:
     """Estimate the user's height from the measured face over the first ``window_s`` seconds.
 
-    The face of an upright seated user of height h sits at ``face_z_rest * h / reference`` above the
-    floor (the world origin); the user leans and looks down at times, so the estimate takes a high
-    percentile of the face heights seen, then freezes.  Until the first face arrives it answers the
-    reference height; it never leaves [``lo``, ``hi``] metres.
+    Seated (the default): the pelvis of a user of height h sits at ``h / reference`` times its rest
+    place, and the face stays at about ``h / reference`` times its rest distance from it however
+    the user leans (the torso pivots at the pelvis), so each face gives h from
+    ``|face - s * pelvis0| = s * D0`` (a quadratic in the scale s).  Standing / unseated: the face's
+    height above the floor, a high percentile (the user looks down at times).  The median of the
+    per-face estimates is taken, then frozen after the window.  Until the first face arrives it
+    answers the reference height; it never leaves [``lo``, ``hi``] metres.
     """
 
-    def __init__(self, skeleton: Skeleton, window_s: float = 2.0, lo: float = 1.40, hi: float = 2.10):
+    def __init__(self, skeleton: Skeleton, window_s: float = 2.0, lo: float = 1.40, hi: float = 2.10,
+                 seated: bool = True):
         j, off = skeleton.offsets["face"]
-        self._face_z_per_m = (skeleton.rest[j, 2] + off[2]) / skeleton.height_m
+        unit = skeleton.height_m / skeleton.reference_height_m
+        face0 = (skeleton.rest[j] + off * np.array([1.0, -1.0, 1.0])) / unit   # world: forward is -Y
+        self._pelvis0 = skeleton.rest[skeleton.index["pelvis"]] / unit
+        self._d0 = float(np.linalg.norm(face0 - self._pelvis0))
+        self._face_z0 = float(face0[2])
+        self.seated = seated
         self.window_s, self.lo, self.hi = window_s, lo, hi
         self.reference = skeleton.reference_height_m
         self._t0: float | None = None
-        self._z: list[float] = []
+        self._est: list[float] = []
         self.frozen = False
         self.height_m = self.reference
+
+    def _scale(self, face: np.ndarray) -> float:
+        if not self.seated:
+            return float(face[2]) / self._face_z0
+        p0 = self._pelvis0
+        a = self._d0 ** 2 - float(p0 @ p0)
+        b = 2.0 * float(face @ p0)
+        c = -float(face @ face)
+        disc = b * b - 4 * a * c
+        if abs(a) < 1e-12 or disc < 0:
+            return float(face[2]) / self._face_z0
+        return (-b + np.sqrt(disc)) / (2 * a)
 
     def update(self, t_s: float, face: np.ndarray | None) -> float:
         """Feed a face position (3,) seen at ``t_s`` seconds (or None); return the current estimate, m."""
@@ -173,10 +194,10 @@ class HeightEstimator:
         if self._t0 is None and face is not None:
             self._t0 = t_s
         if face is not None and np.all(np.isfinite(face)):
-            self._z.append(float(face[2]))
-            est = np.percentile(self._z, 90) / self._face_z_per_m
+            self._est.append(self._scale(np.asarray(face, float)) * self.reference)
+            est = np.percentile(self._est, 50 if self.seated else 90)
             self.height_m = float(np.clip(est, self.lo, self.hi))
-        if self._t0 is not None and t_s - self._t0 >= self.window_s and len(self._z) >= 5:
+        if self._t0 is not None and t_s - self._t0 >= self.window_s and len(self._est) >= 5:
             self.frozen = True
-            log.info("user height estimated at %.3f m from %d face positions", self.height_m, len(self._z))
+            log.info("user height estimated at %.3f m from %d face positions", self.height_m, len(self._est))
         return self.height_m

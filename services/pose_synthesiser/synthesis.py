@@ -105,7 +105,8 @@ class PoseSynthesiser:
         self.estimator = None
         height = opts["height_m"]
         if height is None:
-            self.estimator = skeleton_mod.HeightEstimator(self.base, window_s=float(opts["height_window_s"]))
+            self.estimator = skeleton_mod.HeightEstimator(self.base, window_s=float(opts["height_window_s"]),
+                                                          seated=bool(opts["seated"]))
             height = self.estimator.height_m
         self._rescale(float(height))
         self.postures = Postures()

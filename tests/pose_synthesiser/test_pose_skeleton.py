@@ -40,18 +40,25 @@ def test_malformed_file_names_the_problem(tmp_path):
         skeleton.load(tmp_path / "missing.yaml")
 
 
-def test_height_estimate_from_the_face_freezes():
+def rot_x(deg):
+    a = np.radians(deg)
+    return np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+
+
+@pytest.mark.parametrize("seated", [True, False])
+def test_height_estimate_from_the_face_freezes(seated):
     sk = skeleton.load()
-    est = skeleton.HeightEstimator(sk, window_s=2.0)
+    est = skeleton.HeightEstimator(sk, window_s=2.0, seated=seated)
     rng = np.random.default_rng(3)
-    face0 = sk.rest[sk.index["head"]] + np.array([0.0, -0.095, -0.01])
-    for i in range(90):                         # a 1.80 m user, leaning at times
-        lean = 0.04 * abs(np.sin(i / 10))
-        face = face0 * (1.80 / 1.70) + np.array([0, -lean, -lean]) + rng.normal(0, 0.003, 3)
-        est.update(i / 30, face)
+    f = 1.80 / 1.70
+    pelvis = sk.rest[sk.index["pelvis"]] * f
+    face = (sk.rest[sk.index["head"]] + np.array([0.0, -0.095, -0.01])) * f
+    for i in range(90):                         # a 1.80 m user leaning forward at times (about the pelvis)
+        lean = 12.0 * abs(np.sin(i / 10)) if seated else 0.0
+        est.update(i / 30, pelvis + rot_x(lean) @ (face - pelvis) + rng.normal(0, 0.003, 3))
     assert est.frozen
     assert est.height_m == pytest.approx(1.80, abs=0.02)
-    assert est.update(10.0, face0 * 2) == est.height_m          # frozen: no longer moves
+    assert est.update(10.0, face * 2) == est.height_m          # frozen: no longer moves
 
 
 def test_height_estimate_ignores_missing_faces():
