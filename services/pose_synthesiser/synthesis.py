@@ -25,9 +25,9 @@ import numpy as np
 from kagami.runtime.errors import ConfigError, MessageError
 
 from . import skeleton as skeleton_mod
-from .fitting import Fitter, torso_frame
+from .fitting import Fitter
 from .postures import HANDS, Postures
-from .relax import RelaxParams, Relaxer, RelaxResult
+from .relax import RelaxParams, Relaxer, RelaxResult, _sub, body_frame
 
 log = logging.getLogger(__name__)
 
@@ -147,7 +147,9 @@ class PoseSynthesiser:
                 self._rescale(h)
         sk, ix = self.sk, self.ix
         init = self.pose if (warm and self.pose is not None) else sk.rest
-        frame = torso_frame(init, ix)
+        Q = init.tolist()                                   # the previous frame's torso frame
+        frame = np.array(body_frame(Q[ix["pelvis"]], Q[ix["neck"]], (0.0, -1.0, 0.0),
+                                    _sub(Q[ix["left_shoulder"]], Q[ix["right_shoulder"]]), 0.0)).T
         pins: dict[int, np.ndarray] = {}
         flags: dict[str, dict] = {}
         if self.opts["seated"]:
@@ -235,7 +237,7 @@ class PoseSynthesiser:
         if not (0.0 < loc[2] < float(np.dot(neck - pel, frame[:, 2])) and e < 1.0):
             return target, False
         if e < 1e-8:
-            loc[1] = -b                                      # on the axis: out to the front
+            loc[1] = b                                       # on the axis: out to the front
         else:
             loc[:2] /= math.sqrt(e)
         return pel + frame @ loc, True

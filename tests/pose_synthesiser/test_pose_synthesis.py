@@ -80,6 +80,7 @@ def test_target_inside_the_torso_is_moved_out():
     assert out["flags"]["left_hand"]["reached"] is False
     hand = P[s.ix["left_hand"]]
     assert np.hypot(hand[0] / 0.17, hand[1] / 0.11) >= 0.99
+    assert hand[1] < -0.1                             # on the axis: moved out to the front
 
 
 @pytest.mark.parametrize("bad", [[np.nan, 0, 1], [np.inf, 0, 1], [1e9, 0, 0]])
