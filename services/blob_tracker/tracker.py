@@ -184,14 +184,18 @@ class LabelTracker:
             dx = np.maximum(0, np.maximum(boxes[:, 0] - pred[0], pred[0] - boxes[:, 0] - boxes[:, 2]))
             dy = np.maximum(0, np.maximum(boxes[:, 1] - pred[1], pred[1] - boxes[:, 1] - boxes[:, 3]))
             db2 = (dx**2 + dy**2) / sig**2
-            shared[t, 1:] = np.where(db2 < 30, db2 + 2.5, INF)
+            shared[t, 1:] = np.where(db2 < 30, db2 + 2.5 + 0.5 * tr.hidden, INF)
+            if t != FACE and (tr.hidden or tr.missing):
+                # unsure where it is: a blob where a hand may plausibly be can take it again
+                acq = self._acquire_cost(t, c, a, moving, elong, border, gated)
+                single[t, 1:] = np.minimum(single[t, 1:], acq + 1.0)
             single[t, 0] = shared[t, 0] = 1.0 if self._leaving(tr, pred) else 9.0
             areas[t] = tr.area
-        # a hand-sized blob next to a merged track that nobody takes: the merge has split
+        # a blob a merged, hidden or just missed track could take, that nobody takes: a merge split
         unexplained = np.zeros(k)
         for t, tr in enumerate(self.tracks):
-            if tr.merged and not tr.lost(self.lost_after):
-                unexplained = np.maximum(unexplained, np.where(single[t, 1:] < 20, 3.0, 0.0))
+            if (tr.merged or tr.missing) and not tr.lost(self.lost_after):
+                unexplained = np.maximum(unexplained, np.where(single[t, 1:] < 12, 3.0, 0.0))
         return single, shared, areas, a, unexplained
 
     def _choose(self, seg: Segmentation, gated: bool) -> np.ndarray:
@@ -280,7 +284,8 @@ class LabelTracker:
         """Update the tracks sharing one blob; label -> report, or None where the blob hides it.
 
         Each member's appearance template is searched around its prediction (on the shared blob
-        only); two members may not claim the same place (the better match keeps it).  A placed
+        only); two hands may not claim the same place (the better match keeps it; a hand in front of
+        the face may).  A placed
         member reports with confidence <= 0.5 (half its match score).  Without a match a dominant
         member (1.8x the others' area: the face under a hand) takes the local centroid of the blob around its prediction
         (confidence 0.4); a smaller one is hidden (behind the other hand): kept at its damped
@@ -301,7 +306,8 @@ class LabelTracker:
             if f is None:
                 continue
             if any(np.linalg.norm(f[0] - found[j][0]) < 0.5 * min(self.tracks[t].size.min(),
-                                                                  self.tracks[j].size.min()) for j in placed):
+                                                                  self.tracks[j].size.min())
+                   and FACE not in (t, j) for j in placed):
                 found[t] = None
             else:
                 placed.append(t)
