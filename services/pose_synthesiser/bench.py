@@ -44,6 +44,39 @@ def studio_frames(scenario: str, fps: float, seed: int, frames: int | None = Non
     return [(i / fps, studio.pose_at(studio.t_of(i))) for i in range(n)]
 
 
+def tracker_frames(scenario: str, fps: float, seed: int, frames: int | None = None) -> list[tuple[float, dict]]:
+    """Like :func:`studio_frames`, with ``"measured"``: the points as the real chain sees them —
+    the studio's images through the blob tracker (per camera) and the triangulator's core
+    (``null`` where a point was not triangulated)."""
+    from kagami.blob_tracker.core import CameraTracker
+    from kagami.capture.studio import Studio
+    from kagami.runtime.cameras import CameraRig
+    from kagami.runtime.paths import config_dir
+    from kagami.triangulator.core import PARTS, EffectorsCore
+    from kagami.triangulator.service import GATE_DEFAULTS
+    rig = CameraRig.load(config_dir() / "cameras" / "studio.yaml")
+    studio = Studio(rig, scenario=scenario, seed=seed, fps=fps)
+    core = EffectorsCore(rig, motion_gate=GATE_DEFAULTS)
+    trackers = {c.name: CameraTracker(c) for c in rig}
+    out = []
+    for i in range(studio.n_frames if not frames else min(frames, studio.n_frames)):
+        fr = studio.frame(i)
+        blobs = {}
+        for name, img in fr.images.items():
+            found = trackers[name].step(img)["blobs"]
+            px, conf = np.full((len(PARTS), 2), np.nan), np.zeros(len(PARTS))
+            for k, p in enumerate(PARTS):
+                if found.get(p) is not None:
+                    px[k], conf[k] = found[p]["centroid"], found[p].get("confidence", 1.0)
+            blobs[name] = (px, conf)
+        body = core.step(blobs, {}, int(i * 1e9 / fps), list(blobs), [])
+        truth = studio.pose_at(studio.t_of(i))
+        truth["measured"] = {p: None if body["points"][p] is None else np.asarray(body["points"][p]["position"])
+                             for p in POINTS}
+        out.append((i / fps, truth))
+    return out
+
+
 @dataclasses.dataclass
 class Run:
     """Per-frame figures of one solver on one scenario (times µs, errors m)."""
@@ -66,7 +99,11 @@ class Run:
         self.poses.append(pose)
 
 
-def noisy_points(truth: dict, rng, noise_m: float) -> dict[str, np.ndarray]:
+def noisy_points(truth: dict, rng, noise_m: float) -> dict[str, np.ndarray | None]:
+    """The measured points of a frame: the chain's (``truth["measured"]``) when given, else the
+    true points with seeded Gaussian noise (``noise_m`` per axis)."""
+    if "measured" in truth:
+        return dict(truth["measured"])
     return {p: np.asarray(truth[p], float) + rng.normal(0.0, noise_m, 3) for p in POINTS}
 
 
@@ -136,6 +173,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=float, default=30.0)
     p.add_argument("--noise-mm", type=float, default=5.0,
                    help="seeded Gaussian noise on the measured points, mm per axis (default 5)")
+    p.add_argument("--source", choices=("truth", "tracker"), default="truth",
+                   help="truth: the true points plus noise (default); tracker: the studio's images "
+                        "through the blob tracker and the triangulator (slow: use --frames)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--height-m", type=float, default=1.70,
                    help="user height given to the synthesiser (default 1.70, the studio's); 0 = estimate")
@@ -152,12 +192,14 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     options = {"height_m": args.height_m or None}
     scenarios = args.scenario or list(SCENARIOS)
-    print(f"pose synthesiser vs FABRIK on the synthetic studio: {', '.join(scenarios)}; noise "
-          f"{args.noise_mm:g} mm, seed {args.seed}, height {args.height_m or 'estimated'}")
+    inputs = "tracker + triangulator" if args.source == "tracker" else f"truth + {args.noise_mm:g} mm noise"
+    print(f"pose synthesiser vs FABRIK on the synthetic studio: {', '.join(scenarios)}; points from "
+          f"{inputs}, seed {args.seed}, height {args.height_m or 'estimated'}")
     results = {}
     try:
         for sc in scenarios:
-            frames = studio_frames(sc, args.fps, args.seed, args.frames)
+            source = tracker_frames if args.source == "tracker" else studio_frames
+            frames = source(sc, args.fps, args.seed, args.frames)
             runs = evaluate(frames, options, args.noise_mm / 1000.0, args.seed)
             report(sc, runs)
             results[sc] = (frames, runs)

@@ -34,7 +34,7 @@ def fabrik_chain(joints: np.ndarray, lengths: np.ndarray, target: np.ndarray, to
             p[i + 1] = p[i] + u * length
         return np.array(p), 0
     it = 0
-    while it < max_iterations and np.linalg.norm(p[-1] - target) > tol:
+    while it < max_iterations and (it == 0 or np.linalg.norm(p[-1] - target) > tol):
         it += 1
         p[-1] = target.copy()
         for i in range(len(lengths) - 1, -1, -1):           # backward
