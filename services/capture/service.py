@@ -24,7 +24,8 @@ OPTIONS = {
     "source": "synthetic",      # synthetic | camera:<ids> | video:<dir>
     "scenario": "tea",          # synthetic studio scenario
     "rate": None,               # None (source fps) | ticks per second | "max"
-    "loop": False,              # restart a finite source at its end
+    "loop": None,               # restart a finite source at its end (None: the synthetic studio
+                                #   loops its script, a video folder ends)
     "seed": 0,                  # synthetic studio randomness
     "fps": 30.0,                # synthetic studio frame rate
     "cameras": None,            # cameras.yaml overriding ctx.rig (required for camera:<ids>)

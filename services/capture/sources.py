@@ -190,7 +190,7 @@ def open_source(spec: str, options: dict, rig: CameraRig | None = None, **factor
     if kind == "synthetic":
         return SyntheticSource(rig, scenario=str(options.get("scenario", "tea")),
                                seed=int(options.get("seed", 0)), fps=float(options.get("fps", 30.0)),
-                               loop=bool(options.get("loop")),
+                               loop=options.get("loop") is not False,  # the studio loops unless told not to
                                studio_factory=factories.get("studio_factory"))
     from kagami.capture.camera import CameraSource
     rate = options.get("rate")

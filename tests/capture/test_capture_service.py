@@ -46,13 +46,14 @@ class FakeStudio:
 
 
 def ctx(rig=None, **options):
+    options.setdefault("loop", False)  # the studio loops by default; these tests want one pass
     return ServiceContext.for_test(options=options, rig=rig or small_rig(), defaults=OPTIONS,
                                    service="capture")
 
 
 def test_synthetic_publishes_every_camera_then_truth_sharing_seq():
     node = FakeNode(service="capture")
-    service.run(node, ctx(), studio_factory=FakeStudio)
+    service.run(node, ctx(loop=False), studio_factory=FakeStudio)
     assert node.running, "a finite source ends run() by itself"
     topics = node.topics()
     assert topics[:3] == ["frames/cam0", "frames/cam1", "truth"] and len(topics) == 18
@@ -101,7 +102,7 @@ def test_real_time_pacing_with_a_real_clock():
 
     node = SleepyNode()
     t0 = time.monotonic()
-    service.run(node, ctx(rate=50), studio_factory=FakeStudio)
+    service.run(node, ctx(rate=50, loop=False), studio_factory=FakeStudio)
     elapsed = time.monotonic() - t0
     stamps = [m.stamp_ns for m in node.on("frames/cam0")]
     assert 0.09 <= elapsed < 0.5, "6 ticks at 50/s take 5 periods"
@@ -132,7 +133,7 @@ class LaggingNode(FakeNode):
 
 def test_rate_max_waits_for_the_sinks_without_dropping():
     node = LaggingNode(lag=3)
-    c = ServiceContext.for_test(options={"rate": "max", "flow_window": 2}, rig=small_rig(),
+    c = ServiceContext.for_test(options={"loop": False, "rate": "max", "flow_window": 2}, rig=small_rig(),
                                 defaults=OPTIONS, sink_families=["skeleton"])
     service.run(node, c, studio_factory=FakeStudio)
     assert [m.seq for m in node.on("frames/cam0")] == list(range(6)), "nothing dropped"
@@ -144,7 +145,7 @@ def test_rate_max_waits_for_the_sinks_without_dropping():
 def test_rate_max_gives_up_on_a_stalled_pipeline(monkeypatch):
     monkeypatch.setattr(service, "_POLL_S", 0.0)
     node = LaggingNode(lag=1, stall_after=0)
-    c = ServiceContext.for_test(options={"rate": "max", "flow_window": 1, "flow_timeout_s": 0.05,
+    c = ServiceContext.for_test(options={"loop": False, "rate": "max", "flow_window": 1, "flow_timeout_s": 0.05,
                                          "end_wait_s": 0.05}, rig=small_rig(), defaults=OPTIONS,
                                 sink_families=["skeleton"])
     service.run(node, c, studio_factory=FakeStudio)
@@ -216,7 +217,7 @@ class LateJoinerNode(FakeNode):
 @pytest.mark.parametrize("rate", ["max", None])
 def test_first_tick_is_resent_until_the_sinks_have_it(rate):
     node = LateJoinerNode(join_after=6)   # the first tick (2 frames + truth) and one re-send are lost
-    c = ServiceContext.for_test(options={"rate": rate, "resend_s": 0.0}, rig=small_rig(), defaults=OPTIONS,
+    c = ServiceContext.for_test(options={"loop": False, "rate": rate, "resend_s": 0.0}, rig=small_rig(), defaults=OPTIONS,
                                 sink_families=["skeleton"])
     service.run(node, c, studio_factory=FakeStudio)
     seqs = [m.seq for m in node.on("frames/cam0")]
@@ -240,7 +241,7 @@ def test_real_studio_messages_match_their_schemas():
 def test_sinks_that_never_report_turn_flow_control_off(monkeypatch):
     monkeypatch.setattr(service, "_POLL_S", 0.0)
     node = LaggingNode(lag=1, stall_after=-1)   # the sinks never report anything
-    c = ServiceContext.for_test(options={"rate": "max", "start_wait_s": 0.05, "resend_s": 0.01},
+    c = ServiceContext.for_test(options={"loop": False, "rate": "max", "start_wait_s": 0.05, "resend_s": 0.01},
                                 rig=small_rig(), defaults=OPTIONS, sink_families=["events"])
     t0 = time.monotonic()
     service.run(node, c, studio_factory=FakeStudio)

@@ -9,8 +9,14 @@ from kagami.runtime.errors import SourceError
 from test_capture_service import FakeStudio, small_rig
 
 
+def test_the_studio_loops_by_default():
+    src = open_source("synthetic", {"scenario": "door"}, rig=small_rig(), studio_factory=FakeStudio)
+    ticks = [src.read() for _ in range(8)]
+    assert [t.index for t in ticks] == list(range(8)) and [t.frame_index for t in ticks][-2:] == [0, 1]
+
+
 def test_finite_script_then_end():
-    src = open_source("synthetic", {"scenario": "door", "seed": 4, "fps": 10.0}, rig=small_rig(),
+    src = open_source("synthetic", {"scenario": "door", "seed": 4, "fps": 10.0, "loop": False}, rig=small_rig(),
                       studio_factory=FakeStudio)
     assert isinstance(src, SyntheticSource) and not src.live and src.fps == 10.0
     ticks = [src.read() for _ in range(6)]
