@@ -41,28 +41,6 @@ def torso_frame(pose: np.ndarray, ix: dict[str, int]) -> np.ndarray:
     return np.stack([left, fwd, up], axis=1)
 
 
-def min_rotation(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """(K, 3, 3) smallest rotations taking unit vectors u (K, 3) onto v (K, 3).
-
-    Opposite vectors (a 180° turn, whose axis is undefined) turn about an axis perpendicular to u.
-    """
-    c = np.einsum("ij,ij->i", u, v)
-    axis = np.cross(u, v)
-    opposite = c < -1.0 + 1e-9
-    if opposite.any():
-        alt = np.cross(u[opposite], np.array([1.0, 0.0, 0.0]))
-        weak = np.linalg.norm(alt, axis=1) < 1e-6
-        alt[weak] = np.cross(u[opposite][weak], np.array([0.0, 1.0, 0.0]))
-        axis[opposite] = _unit(alt) * 1e-6
-        c = np.where(opposite, -1.0 + 1e-12, c)
-    k = np.zeros((len(u), 3, 3))
-    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
-    k[:, 1, 0], k[:, 2, 0], k[:, 2, 1] = axis[:, 2], -axis[:, 1], axis[:, 0]
-    s2 = np.einsum("ij,ij->i", axis, axis)
-    f = np.where(s2 > 1e-18, (1.0 - c) / np.maximum(s2, 1e-18), 0.5)
-    return np.eye(3)[None] + k + f[:, None, None] * (k @ k)
-
-
 def quaternions(R: np.ndarray) -> np.ndarray:
     """(K, 4) unit quaternions [w, x, y, z] of rotation matrices R (K, 3, 3), w >= 0."""
     m = R

@@ -93,10 +93,6 @@ def _dot(u, v):
     return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
 
 
-def _cross(u, v):
-    return (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
-
-
 def _norm(u):
     n = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
     return (u[0] / n, u[1] / n, u[2] / n) if n > 1e-12 else (0.0, 0.0, 0.0)

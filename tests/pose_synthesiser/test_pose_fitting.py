@@ -4,7 +4,7 @@ import pytest
 
 from kagami.pose_synthesiser import skeleton
 from kagami.pose_synthesiser.fabrik import FabrikSolver, fabrik_chain
-from kagami.pose_synthesiser.fitting import Fitter, min_rotation, quat_to_matrix, quaternions
+from kagami.pose_synthesiser.fitting import Fitter, _qswing, quat_to_matrix, quaternions
 from kagami.pose_synthesiser.synthesis import PoseSynthesiser
 
 SK = skeleton.load()
@@ -22,7 +22,7 @@ def test_quaternion_round_trip():
     np.testing.assert_allclose(quat_to_matrix(q), R, atol=1e-12)
 
 
-def test_min_rotation_maps_u_onto_v_including_opposites():
+def test_swing_maps_u_onto_v_including_opposites():
     rng = np.random.default_rng(1)
     u = rng.normal(size=(50, 3))
     u /= np.linalg.norm(u, axis=1, keepdims=True)
@@ -30,9 +30,9 @@ def test_min_rotation_maps_u_onto_v_including_opposites():
     v /= np.linalg.norm(v, axis=1, keepdims=True)
     v[:3] = -u[:3]
     v[3] = u[3]
-    R = min_rotation(u, v)
-    np.testing.assert_allclose(np.einsum("kij,kj->ki", R, u), v, atol=1e-6)
-    np.testing.assert_allclose(R @ np.transpose(R, (0, 2, 1)), np.broadcast_to(np.eye(3), R.shape), atol=1e-6)
+    for a, b in zip(u, v):
+        q = np.array(_qswing(tuple(a), tuple(b)))
+        np.testing.assert_allclose(quat_to_matrix(q[None])[0] @ a, b, atol=1e-6)
 
 
 def test_rest_pose_fits_the_rest_frames():
