@@ -43,7 +43,8 @@ DEFAULTS = {
     "skin_threshold": 0.5,   # skin probability threshold of the learned model
     "lost_after": 8,         # frames missing before a label is re-acquired from priors
     "markers": True,         # detect ArUco markers in the same pass
-    "marker_every": 1,       # run marker detection every n-th frame (reuse the last result between)
+    "marker_idle_every": 2,  # full-frame marker search period (frames) while none is seen
+    "marker_full_every": 15, # full-frame search period while markers are followed in a region
     "marker_dictionary": "DICT_4X4_50",
 }
 
@@ -94,8 +95,8 @@ class CameraTracker:
                                    int(o["max_candidates"]), bool(o["refine"]))
         self.tracker = LabelTracker(camera.image_size, side_sign(camera), face_prior(camera),
                                     lost_after=int(o["lost_after"]))
-        self.markers = MarkerDetector(o["marker_dictionary"], every=int(o["marker_every"])) \
-            if o["markers"] else None
+        self.markers = MarkerDetector(o["marker_dictionary"], idle_every=int(o["marker_idle_every"]),
+                                      full_every=int(o["marker_full_every"])) if o["markers"] else None
         self.keep: np.ndarray | None = None
         self.frames = 0
         self.timing_ms = {"segment": 0.0, "track": 0.0, "update": 0.0, "markers": 0.0}
