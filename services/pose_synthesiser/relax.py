@@ -290,12 +290,15 @@ class Relaxer:
         """Relax from ``init`` (N, 3) with ``pins`` {joint index: (3,)} held, ``soft`` targets pulled.
 
         ``forward_ref`` (3,): the way the user faces (default -Y).  A pinned head of a seated user
-        (pinned pelvis) is first moved onto the sphere the rigid torso allows around the pelvis.
+        (pinned pelvis) is first moved onto the sphere the rigid torso allows around the pelvis;
+        with neither pinned, the pelvis stays where ``init`` has it (the body cannot fall away).
         """
         p = self.p
         t_end = time.perf_counter() + p.time_cap_s
         fwd = (0.0, -1.0, 0.0) if forward_ref is None else tuple(float(v) for v in forward_ref)
         Q = init.tolist()
+        if self._pel not in pins and self._head not in pins:     # nothing holds the body up
+            pins = {**pins, self._pel: init[self._pel]}
         for j, x in pins.items():
             Q[j] = [float(x[0]), float(x[1]), float(x[2])]
         G, grav0, free_l, pinned = self._matrices(tuple(sorted(pins)))

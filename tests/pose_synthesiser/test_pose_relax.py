@@ -138,3 +138,12 @@ def test_warm_start_needs_fewer_sweeps():
     cold = r.solve(SK.rest, pins())
     warm = r.solve(cold.pose, pins(left=(0.252, -0.352, 0.85)))
     assert warm.iterations < cold.iterations
+
+
+def test_nothing_pinned_does_not_fall_away():
+    P = SK.rest
+    r = Relaxer(SK)
+    for _ in range(5):
+        P = r.solve(P, {}).pose
+    np.testing.assert_allclose(P[IX["pelvis"]], SK.rest[IX["pelvis"]])
+    assert np.abs(SK.link_errors(P)).max() < 1e-9
