@@ -145,7 +145,8 @@ def _pct(values, q) -> float:
 
 def report(scenario: str, runs: dict[str, Run], out=sys.stdout) -> None:
     print(f"\n{scenario}: {len(runs['relax warm'].us)} frames", file=out)
-    print(f"  {'solver':<12} {'us/frame':>9} {'p90':>7} {'cpu us':>7} {'iter':>5} {'p90':>4}  {'elbow cm':>8} {'p90':>5}"
+    print(f"  {'solver':<12} {'us/frame':>9} {'p90':>7} {'cpu us':>7} {'iter':>5} {'p90':>4}  "
+          f"{'elbow cm':>8} {'p90':>5}"
           f"  {'shoulder cm':>11} {'p90':>5}  {'link err mm':>11}", file=out)
     for name, r in runs.items():
         e, s = np.ravel(r.elbow) * 100, np.ravel(r.shoulder) * 100

@@ -7,10 +7,11 @@ Every link ``(i, j)`` of rest length ``r_ij`` is a stiff spring.  One sweep:
 2. springs (equation 1, with the corrected signs of DESIGN §1.3): ``d = p_i - p_j``,
    ``f = d/|d| * (|d| - r_ij) * K``, ``p_i -= f*Δf``, ``p_j += f*Δf`` — all links at once (Jacobi:
    each joint takes the mean of its links' corrections, over-relaxed; torso joints are heavy);
-3. the other constraints of the same loop: a soft pull toward unreachable targets; the torso as a
-   solid body (its joints re-placed rigidly each sweep, hinged at the pinned pelvis or hanging
-   from the head, its yaw drawn toward the way the user faces, ``facing_stiffness``); the torso as a solid the elbows and free hands cannot enter; an elbow that does not
-   bend backwards nor fold straight across the body;
+3. the other constraints of the same loop: a soft pull toward targets given as soft; the torso as
+   a solid body (its joints re-placed rigidly each sweep, hinged at the pinned pelvis or hanging
+   from the head, its yaw drawn toward the way the user faces, ``facing_stiffness``); the torso
+   as a solid the elbows and free hands cannot enter; an elbow that does not bend backwards nor
+   fold straight across the body;
 4. pinned joints (the measured ones) keep their measurement: their inverse mass is zero.
 
 Sweeps repeat until the pose has settled (the largest joint motion of a sweep is under

@@ -125,9 +125,12 @@ class PoseSynthesiser:
         self.fitter = Fitter(self.sk)
         ix = self.sk.index
         self.ix = ix
-        self.arm = {h: (ix[h.replace("hand", "shoulder")], ix[h],
-                        self.sk.lengths[self.sk.links.index(f"{h.replace('hand', 'shoulder')}-{h.replace('hand', 'elbow')}")],
-                        self.sk.lengths[self.sk.links.index(f"{h.replace('hand', 'elbow')}-{h}")]) for h in HANDS}
+        self.arm = {}                                        # hand -> (shoulder, hand, upper, fore)
+        for h in HANDS:
+            shoulder, elbow = h.replace("hand", "shoulder"), h.replace("hand", "elbow")
+            upper = self.sk.lengths[self.sk.links.index(f"{shoulder}-{elbow}")]
+            fore = self.sk.lengths[self.sk.links.index(f"{elbow}-{h}")]
+            self.arm[h] = (ix[shoulder], ix[h], float(upper), float(fore))
         if old is not None and getattr(self, "pose", None) is not None:
             self.pose = self.pose * (height_m / old.height_m)
 
