@@ -4,8 +4,9 @@ One :meth:`PoseSynthesiser.step` per ``effectors`` or ``targets`` message:
 
 1. read the points (face, hands); NaN, inf or ``null`` mean "not seen";
 2. scale the skeleton to the user (``height_m``, or estimated from the face over the first seconds);
-3. pins: the head from the face (face = head + body-frame offset, the body's yaw taken from the
-   previous frame's shoulder line), the pelvis of a seated user, each seen hand at its point;
+3. pins: the head from the face (face = head + body-frame offset; the way the face looks is the
+   horizontal direction from the pelvis to the face, or with ``face_heading: torso`` the previous
+   frame's torso forward), the pelvis of a seated user, each seen hand at its point;
    a hand not seen holds its last place for ``hold_s``, then hangs free under gravity; a hand
    target inside the torso is moved to the torso's surface; for a target beyond reach (or too
    close to the shoulder to fold onto) the arm stretches toward it, the hand pinned at the nearest
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -44,7 +46,7 @@ DEFAULTS = {
     "reach_tol_m": 0.01,       # a hand within this of its target has reached it
     "face_heading": "pelvis",  # how the face's look direction is estimated: pelvis | torso
     "torso_follows_face": 0.4, # the torso's yaw prior turns this fraction of the face's heading
-    "skeleton": None,          # path of a skeleton file; None: config/skeleton.yaml
+    "skeleton": None,          # skeleton file (relative to config/); None: config/skeleton.yaml
 }
 
 
@@ -96,12 +98,25 @@ class PoseSynthesiser:
             raise ConfigError(f"unknown pose-synthesiser options {sorted(unknown)}; known: {sorted(DEFAULTS)}")
         opts.update(options or {})
         self.opts = opts
-        self.params = RelaxParams(max_iterations=int(opts["max_iterations"]), tolerance_m=float(opts["tolerance_m"]),
-                                  gravity_step=float(opts["gravity_step"]), stiffness=float(opts["stiffness"]),
-                                  time_cap_s=float(opts["time_cap_s"]))
-        if not 0.0 < self.params.stiffness <= 1.0:
-            raise ConfigError(f"stiffness {self.params.stiffness} must be in (0, 1]")
-        self.base = skeleton_mod.load(opts["skeleton"])
+        try:
+            self.params = RelaxParams(max_iterations=int(opts["max_iterations"]),
+                                      tolerance_m=float(opts["tolerance_m"]), gravity_step=float(opts["gravity_step"]),
+                                      stiffness=float(opts["stiffness"]), time_cap_s=float(opts["time_cap_s"]))
+            for key in ("hold_s", "reach_tol_m", "height_window_s", "torso_follows_face"):
+                opts[key] = float(opts[key])
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"pose-synthesiser: a numeric option is not a number ({exc}); "
+                              "check its options in config/pipeline.yaml or --set") from exc
+        p = self.params
+        if not (0.0 < p.stiffness <= 1.0 and p.max_iterations >= 1 and p.tolerance_m > 0
+                and p.gravity_step >= 0 and p.time_cap_s > 0 and opts["hold_s"] >= 0):
+            raise ConfigError("pose-synthesiser: need 0 < stiffness <= 1, max_iterations >= 1, tolerance_m > 0, "
+                              "gravity_step >= 0, time_cap_s > 0 and hold_s >= 0")
+        path = opts["skeleton"]
+        if path is not None and not Path(path).is_absolute():
+            from kagami.runtime.paths import config_dir
+            path = config_dir() / path
+        self.base = skeleton_mod.load(path)
         self.estimator = None
         height = opts["height_m"]
         if height is None:
@@ -122,7 +137,9 @@ class PoseSynthesiser:
         old = getattr(self, "sk", None)
         self.sk = self.base.scaled(height_m)
         self.relaxer = Relaxer(self.sk, self.params)
+        prev_q = self.fitter.prev_q if old is not None else None
         self.fitter = Fitter(self.sk)
+        self.fitter.prev_q = prev_q                          # quaternion signs stay continuous
         ix = self.sk.index
         self.ix = ix
         self.arm = {}                                        # hand -> (shoulder, hand, upper, fore)

@@ -133,3 +133,10 @@ def test_height_is_estimated_then_frozen():
 def test_unknown_option_is_refused():
     with pytest.raises(ConfigError, match="unknown"):
         PoseSynthesiser({"gravity": 1.0})
+
+
+@pytest.mark.parametrize("options", [{"stiffness": 0.0}, {"max_iterations": "many"}, {"hold_s": -1},
+                                     {"skeleton": "no_such_skeleton.yaml"}])
+def test_bad_option_values_are_config_errors(options):
+    with pytest.raises(ConfigError):
+        PoseSynthesiser(options)
