@@ -44,6 +44,8 @@ DEFAULTS = {
     "stiffness": 1.0,          # K·Δf, fraction of a link's error corrected per sweep
     "time_cap_s": 0.02,        # the solve never takes longer than this
     "reach_tol_m": 0.01,       # a hand within this of its target has reached it
+    "elbow_out": 0.2,          # an elbow's weight leans this much outward ... (0, 0: plain gravity)
+    "elbow_back": 0.15,        # ... and back: a relaxed arm hangs slightly abducted
     "face_heading": "pelvis",  # how the face's look direction is estimated: pelvis | torso
     "torso_follows_face": 0.4, # the torso's yaw prior turns this fraction of the face's heading
     "skeleton": None,          # skeleton file (relative to config/); None: config/skeleton.yaml
@@ -101,7 +103,8 @@ class PoseSynthesiser:
         try:
             self.params = RelaxParams(max_iterations=int(opts["max_iterations"]),
                                       tolerance_m=float(opts["tolerance_m"]), gravity_step=float(opts["gravity_step"]),
-                                      stiffness=float(opts["stiffness"]), time_cap_s=float(opts["time_cap_s"]))
+                                      stiffness=float(opts["stiffness"]), time_cap_s=float(opts["time_cap_s"]),
+                                      elbow_out=float(opts["elbow_out"]), elbow_back=float(opts["elbow_back"]))
             for key in ("hold_s", "reach_tol_m", "height_window_s", "torso_follows_face"):
                 opts[key] = float(opts[key])
         except (TypeError, ValueError) as exc:
