@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from kagami.runtime.errors import KagamiError
 
@@ -180,6 +181,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--height-m", type=float, default=1.70,
                    help="user height given to the synthesiser (default 1.70, the studio's); 0 = estimate")
+    p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
+                   help="a pose-synthesiser option for this run (repeatable), e.g. elbow_out=0")
     p.add_argument("--plot", metavar="PNG", help="draw the elbow error over time of every scenario")
     p.add_argument("--draw", metavar="PNG", help="draw a few poses (front and side, truth vs result)")
     return p
@@ -192,10 +195,17 @@ def main(argv: list[str] | None = None) -> int:
         log.error("--frames and --noise-mm must be >= 0 and --fps > 0")
         return 2
     options = {"height_m": args.height_m or None}
+    for item in args.option:
+        key, sep, value = item.partition("=")
+        if not sep:
+            log.error("--option %r: give KEY=VALUE, e.g. --option elbow_out=0", item)
+            return 2
+        options[key.strip()] = yaml.safe_load(value)
     scenarios = args.scenario or list(SCENARIOS)
     inputs = "tracker + triangulator" if args.source == "tracker" else f"truth + {args.noise_mm:g} mm noise"
     print(f"pose synthesiser vs FABRIK on the synthetic studio: {', '.join(scenarios)}; points from "
-          f"{inputs}, seed {args.seed}, height {args.height_m or 'estimated'}")
+          f"{inputs}, seed {args.seed}, height {args.height_m or 'estimated'}"
+          + (f", options {', '.join(args.option)}" if args.option else ""))
     results = {}
     try:
         for sc in scenarios:
