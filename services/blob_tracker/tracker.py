@@ -6,11 +6,14 @@ three tracks to the frame's candidate blobs (or to "missing") is chosen by exhau
 share a blob: that is a **merge** (a hand in front of the face, hands touching); the shared blob's area
 must lie between the larger track's area and the sum of both.
 
-What a merge reports (chosen to keep the triangulation honest): each merged label gets the
-centroid of the blob's pixels inside a window of its own size around its prediction (a few
-mean-shift steps inside the merged blob), flagged ``merged_with`` and with a low confidence (0.5 for
-the largest member, 0.25 for the others), so the triangulator can weigh or reject it.  A label whose
-track finds nothing is reported missing (``None``) — never invented from a prediction alone.
+What a merge reports (chosen to keep the triangulation honest): each merged label is placed by its
+appearance template (masked normalised cross-correlation near its prediction, on the shared blob;
+confidence <= 0.5); the face under a hand, unmatched, by the local centroid of the blob around its
+prediction (0.4); a still hand under the other by what the other's ellipse leaves of the blob (0.3);
+a hand hidden for at most 5 frames by its constant-velocity prediction while that lies on the blob
+(0.15).  Every report says how it was found (``source``) and with whom it shares the blob
+(``merged_with``), so the triangulator can weigh or reject it.  Otherwise the label is reported
+missing (``None``): never invented.
 
 Lost labels are re-acquired with priors from the calibration: the face near where the rest pose
 projects and about the size it should have; a hand must move and lie on its own side of the face
@@ -22,6 +25,7 @@ import dataclasses
 import itertools
 import math
 
+import cv2
 import numpy as np
 
 from . import appearance
@@ -288,8 +292,12 @@ class LabelTracker:
         the face may).  A placed
         member reports with confidence <= 0.5 (half its match score).  Without a match a dominant
         member (1.8x the others' area: the face under a hand) takes the local centroid of the blob around its prediction
-        (confidence 0.4); a smaller one is hidden (behind the other hand): kept at its damped
-        prediction and reported missing.
+        (confidence 0.4); a smaller one that was still takes the centroid of what the placed
+        members' ellipses leave of the blob, if that is at least 30 % of its area and near its
+        prediction (confidence 0.3: a hand lying still while the other passes over it); otherwise it is
+        hidden (behind the other hand): kept at its constant-velocity prediction, reported there
+        (confidence 0.15, source ``predicted``) while that lies on the shared blob for at most 5
+        frames, missing after that.
         """
         found = {}
         for t in members:
@@ -321,22 +329,51 @@ class LabelTracker:
             tr.merged_frames += 1
             tr.hidden = 0
             if found[t] is not None:
-                est, conf = found[t][0], 0.5 * found[t][1]
+                est, conf, source = found[t][0], 0.5 * found[t][1], "template"
                 tr.vel = 0.7 * tr.vel + 0.3 * (est - tr.pos)
             elif dominant:
-                est, conf = _mean_shift(seg, cand.index, pred, tr.size), 0.4
+                est, conf, source = _mean_shift(seg, cand.index, pred, tr.size), 0.4, "local"
                 tr.vel = 0.7 * tr.vel
+            elif placed and float(np.linalg.norm(tr.vel)) < 3.0 and (rest := _remainder(
+                    seg, cand.index, [self.tracks[j] for j in placed], 0.3 * tr.area)) is not None \
+                    and np.linalg.norm(rest - pred) < 0.6 * float(max(tr.size)):
+                est, conf, source = rest, 0.3, "remainder"   # what the placed members leave
+                tr.vel = 0.7 * tr.vel + 0.3 * (est - tr.pos)
             else:
                 tr.pos = tr.pos + tr.vel
                 tr.vel = 0.9 * tr.vel
                 tr.hidden += 1
-                out[tr.label] = None
-                continue
+                if tr.hidden > 5 or _label_at(seg, tr.pos) != cand.index:
+                    out[tr.label] = None
+                    continue
+                est, conf, source = tr.pos, 0.15, "predicted"   # briefly hidden, still on the blob
             tr.pos = est
             w, h = tr.size
             box = (int(round(est[0] - w / 2)), int(round(est[1] - h / 2)), int(w), int(h))
-            out[tr.label] = _report(est, tr.area, box, cand.orientation_rad, conf, tr.track_id, partners)
+            out[tr.label] = _report(est, tr.area, box, cand.orientation_rad, conf, tr.track_id, partners,
+                                    source)
         return out
+
+
+def _remainder(seg: Segmentation, index: int, placed: list[Track], min_area: float) -> np.ndarray | None:
+    """Centroid (full-res [u, v]) of the largest part of blob ``index`` outside the ellipses
+    (each track's box-inscribed ellipse at its position) of the ``placed`` tracks, or None if that
+    part is smaller than ``min_area`` full-res pixels."""
+    unit = 1.0 / seg.scale
+    shift = 0.5 * (unit - 1.0)
+    mask = cv2.compare(seg.labels, int(index), cv2.CMP_EQ)
+    for tr in placed:
+        c = (tr.pos - shift) / unit
+        axes = (int(max(1, tr.size[0] / unit / 2)), int(max(1, tr.size[1] / unit / 2)))
+        cv2.ellipse(mask, (int(round(c[0])), int(round(c[1]))), axes, 0, 0, 360, 0, -1)
+    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    n, lab, stats, cents = cv2.connectedComponentsWithStats(mask)
+    if n < 2:
+        return None
+    best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    if stats[best, cv2.CC_STAT_AREA] * unit * unit < min_area:
+        return None
+    return cents[best] * unit + shift
 
 
 def _label_at(seg: Segmentation, p) -> int:
@@ -347,10 +384,11 @@ def _label_at(seg: Segmentation, p) -> int:
     return int(seg.labels[y, x]) if 0 <= x < w and 0 <= y < h else 0
 
 
-def _report(c, area, bbox, theta, conf, tid, merged_with) -> dict:
+def _report(c, area, bbox, theta, conf, tid, merged_with, source="blob") -> dict:
     return {"centroid": [float(c[0]), float(c[1])], "area": float(area),
             "bbox": [int(v) for v in bbox], "orientation_rad": float(theta),
-            "confidence": float(round(conf, 3)), "track_id": int(tid), "merged_with": list(merged_with)}
+            "confidence": float(round(conf, 3)), "track_id": int(tid), "merged_with": list(merged_with),
+            "source": source}
 
 
 def _mean_shift(seg: Segmentation, index: int, start: np.ndarray, size: np.ndarray, steps: int = 4) -> np.ndarray:
