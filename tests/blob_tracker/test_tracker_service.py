@@ -72,3 +72,33 @@ def test_unknown_option_is_refused():
     from kagami.runtime.errors import ConfigError
     with pytest.raises(ConfigError):
         ServiceContext.for_test(options={"scal": 0.5}, defaults=service.OPTIONS)
+
+
+def test_calibrate_skin_then_the_service_uses_the_model(tmp_path):
+    studio = pytest.importorskip("kagami.capture.studio")
+    from kagami.blob_tracker import calibrate_skin
+    from kagami.runtime.paths import config_dir
+    out = tmp_path / "skin.yaml"
+    assert calibrate_skin.main(["--synthetic", "--frames", "12", "-o", str(out)]) == 0
+    rig = CameraRig.load(config_dir() / "cameras" / "studio.yaml")
+    st = studio.Studio(rig, "door")
+    frames = [_frame(cam, img, i) for i in range(3) for cam, img in st.frame(i).images.items()]
+    node = FakeNode(inputs=frames)
+    service.run(node, ServiceContext.for_test(options={"skin_model": str(out), "markers": False}, rig=rig,
+                                              defaults=service.OPTIONS))
+    first = node.on("blobs/cam0")[0].body
+    assert first["skin_model"] == "final" and first["blobs"]["face"] is not None   # no start-up needed
+    truth = rig["cam0"].project(np.array([st.frame(0).truth["points"]["face"]]))[0]
+    assert np.linalg.norm(np.array(first["blobs"]["face"]["centroid"]) - truth) < 2.0
+
+
+def test_a_missing_skin_model_file_is_a_clear_config_error(tmp_path):
+    from kagami.runtime.errors import ConfigError
+    with pytest.raises(ConfigError, match="calibrate skin"):
+        service.run(FakeNode(), ServiceContext.for_test(options={"skin_model": str(tmp_path / "no.yaml")},
+                                                        rig=_rig(), defaults=service.OPTIONS))
+
+
+def test_calibrate_skin_says_what_is_wrong(tmp_path):
+    from kagami.blob_tracker import calibrate_skin
+    assert calibrate_skin.main(["--images", str(tmp_path / "*.png"), "-o", str(tmp_path / "s.yaml")]) == 1
