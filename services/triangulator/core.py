@@ -22,6 +22,7 @@ from .triangulate import Triangulator
 log = logging.getLogger(__name__)
 
 PARTS = ("face", "left_hand", "right_hand")
+PRIOR_MAX_AGE_S = 0.5
 
 
 def parse_blobs(body: Mapping, rig: CameraRig) -> tuple[str, np.ndarray, np.ndarray]:
@@ -89,15 +90,22 @@ class EffectorsCore:
         self.filter = OneEuroFilter(len(PARTS), **dict(smoothing)) if smoothing is not None else None
         self.gate = MotionGate(len(PARTS), **dict(motion_gate)) if motion_gate is not None else None
         self.rejected_views = 0
+        self._last = np.full((len(PARTS), 3), np.nan)   # last published positions
+        self._last_t: int | None = None
 
-    def points(self, blobs: Mapping[str, tuple[np.ndarray, np.ndarray]]):
-        """Triangulate face and hands: ``blobs`` {camera: (pixels (3, 2), confidence (3,))}."""
+    def points(self, blobs: Mapping[str, tuple[np.ndarray, np.ndarray]], stamp_ns: int | None = None):
+        """Triangulate face and hands: ``blobs`` {camera: (pixels (3, 2), confidence (3,))}.
+        The last published positions (if under ``PRIOR_MAX_AGE_S`` old) break ties between
+        equally large sets of agreeing views."""
         px = np.full((len(PARTS), len(self.names), 2), np.nan)
         conf = np.zeros((len(PARTS), len(self.names)))
         for v, name in enumerate(self.names):
             if name in blobs:
                 px[:, v], conf[:, v] = blobs[name]
-        return self.triangulator.solve(px, conf)
+        prior = None
+        if stamp_ns is not None and self._last_t is not None and 0 < (stamp_ns - self._last_t) * 1e-9 <= PRIOR_MAX_AGE_S:
+            prior = self._last
+        return self.triangulator.solve(px, conf, prior=prior)
 
     def step(self, blobs: Mapping[str, tuple[np.ndarray, np.ndarray]],
              markers: Mapping[str, Mapping[int, np.ndarray]], stamp_ns: int,
@@ -109,13 +117,15 @@ class EffectorsCore:
             markers: {camera: {marker id: (4, 2) pixels}} from ``parse_markers``.
             stamp_ns: the group's capture time (for the smoothing's clock).
         """
-        tri = self.points(blobs)
+        tri = self.points(blobs, stamp_ns)
         self.rejected_views += int(tri.rejected.sum())
         positions = tri.points
         present = tri.present
         if self.gate is not None:
             present = present & self.gate(stamp_ns * 1e-9, positions)
             positions = np.where(present[:, None], positions, np.nan)
+        self._last = np.where(present[:, None], positions, self._last)
+        self._last_t = stamp_ns
         if self.filter is not None:
             positions = self.filter(stamp_ns * 1e-9, positions)
         points = {}

@@ -12,9 +12,12 @@ between ``K [x/z, y/z, 1]`` of the point and the undistorted observation.  For t
 distortion of the studio rigs this differs from the error in the raw image by well under 1 %.
 
 A view whose residual exceeds ``max_reprojection_px`` (or that sees the point behind itself) is
-rejected: of all used views, the one whose removal leaves the smallest worst residual is dropped
-(leave-one-out, so one wild view cannot make an honest one look worst) and the point is solved again,
-while at least ``min_views`` views remain.  A point that is still inconsistent with only two views
+rejected.  With three views or more, the point first restarts from the largest set of views that
+agree with a point made from a pair of them (every pair is tried; ties go to the candidate nearest
+where the point was last seen, if the caller says, else to the smaller residual).
+Then, while a used view is still over the threshold, the one whose removal leaves the smallest worst
+residual is dropped (leave-one-out, so one wild view cannot make an honest one look worst) and the
+point is solved again, while at least ``min_views`` views remain.  A point that is still inconsistent with only two views
 left, or that fewer than two views saw, is missing (NaN): never guessed.
 
 Shapes: ``M`` points, ``V`` cameras (in the order the Triangulator was built with).  NaN = not seen.
@@ -180,15 +183,45 @@ class Triangulator:
         worst = np.where(used & ok, worst, np.inf)
         return np.argmin(worst, axis=1)
 
+    def _consensus(self, dirs: np.ndarray, norm: np.ndarray, used: np.ndarray,
+                   prior: np.ndarray | None = None) -> np.ndarray:
+        """(M, V) the largest set of views agreeing (within the threshold) with a point made from a
+        pair of them.  Every pair is tried (V = 4: six).  Ties (two views against two) go to the
+        candidate nearest the ``prior`` (M, 3) where it is finite, else to the smaller summed
+        residual — which is a weak judge: a pair's residual hides noise along its epipolar lines."""
+        m, v = used.shape
+        pairs = [(i, j) for i in range(v) for j in range(i + 1, v)]
+        w = np.zeros((m, len(pairs), v))
+        for k, (i, j) in enumerate(pairs):
+            w[:, k, i], w[:, k, j] = used[:, i], used[:, j]
+        cand = closest_point(self.centers, np.repeat(dirs, len(pairs), axis=0),
+                             w.reshape(-1, v)).reshape(m, len(pairs), 3)
+        ok = np.isfinite(cand).all(axis=2)
+        res = self.reprojection(np.where(ok[..., None], cand, 0.0), norm)   # (M, pairs, V)
+        inlier = used[:, None, :] & (res <= self.max_reprojection_px) & ok[..., None]
+        n_in = inlier.sum(axis=2)
+        spread = np.where(inlier, res, 0.0).sum(axis=2)
+        tie = spread
+        if prior is not None:
+            dist = np.linalg.norm(cand - prior[:, None, :], axis=2)               # metres
+            has = np.isfinite(prior).all(axis=1)[:, None] & ok
+            tie = np.where(has, 1e3 * dist, spread)
+        score = np.where(n_in >= 2, n_in * 1e6 - tie, -np.inf)
+        best = np.argmax(score, axis=1)
+        chosen = inlier[np.arange(m), best]
+        return np.where(np.isfinite(score[np.arange(m), best])[:, None], chosen, used)
+
     # --- the whole solve -------------------------------------------------------------------------
     def solve(self, pixels: np.ndarray, confidence: np.ndarray | None = None,
-              reject: bool = True) -> Triangulation:
+              reject: bool = True, prior: np.ndarray | None = None) -> Triangulation:
         """Triangulate M points seen (or not: NaN) by the V cameras.
 
         Args:
             pixels: (M, V, 2) distorted pixel observations; NaN rows = not seen by that view.
             confidence: (M, V) 0..1 confidence of each observation (e.g. the blob's); default 1.
             reject: run the rejection loop (False: use every view that saw the point).
+            prior: (M, 3) where each point was last seen (NaN: unknown), to break ties between
+                equally large sets of agreeing views (three views or more only).
         Returns:
             a :class:`Triangulation`.
         """
@@ -203,6 +236,16 @@ class Triangulator:
         points, w = self._solve_used(dirs, used)
         finite = np.isfinite(points).all(axis=1)
         res = self.reprojection(np.where(finite[:, None], points, 0.0), norm)
+        if reject and self.n_views >= 3:
+            worst = np.where(used, np.where(np.isnan(res), np.inf, res), -np.inf).max(axis=1)
+            rows = np.flatnonzero((worst > thr) & (used.sum(axis=1) >= 3))
+            if len(rows):  # several views, some disagree: start from the largest agreeing set
+                used[rows] = self._consensus(dirs[rows], norm[rows], used[rows],
+                                             None if prior is None else np.asarray(prior, float)[rows])
+                p_sub, w[rows] = self._solve_used(dirs[rows], used[rows])
+                points[rows] = p_sub
+                ok = np.isfinite(p_sub).all(axis=1)
+                res[rows] = self.reprojection(np.where(ok[:, None], p_sub, 0.0), norm[rows])
         for _ in range(self.n_views if reject else 0):
             worst = np.where(used, np.where(np.isnan(res), np.inf, res), -np.inf).max(axis=1)
             n_used = used.sum(axis=1)

@@ -134,3 +134,26 @@ def test_confidence_rises_with_views_and_falls_with_residual(rig4):
 def test_shape_is_checked(rig2):
     with pytest.raises(ValueError, match=r"\(M, 2, 2\)"):
         Triangulator(list(rig2)).solve(np.zeros((3, 3, 2)))
+
+
+def test_two_agreeing_wrong_views_do_not_outvote_two_better_ones(rig4):
+    """cam2 and cam3 both see another point 10 cm away (they agree with each other); cam0 and cam1
+    agree on the true one.  Two against two is a tie the residuals cannot judge well; where the
+    point was last seen (the prior) settles it."""
+    X = body_points(400, seed=11)
+    rng = np.random.default_rng(12)
+    px = np.stack([c.project(X) for c in rig4], axis=1)
+    px[:, :2] += rng.normal(0, 0.2, (len(X), 2, 2))
+    off = X + [0.07, 0.0, 0.07]
+    px[:, 2:] = np.stack([c.project(off) for c in list(rig4)[2:]], axis=1) + rng.normal(0, 1.0, (len(X), 2, 2))
+    ok = np.isfinite(px).all(axis=(1, 2))
+    tri = Triangulator(list(rig4))
+    blind = tri.solve(px[ok])
+    prior = X[ok] + rng.normal(0, 0.02, (ok.sum(), 3))  # last seen within a couple of cm
+    r = tri.solve(px[ok], prior=prior)
+    pick = [(t.used[:, 0] & t.used[:, 1] & ~t.used[:, 2] & ~t.used[:, 3]).mean() for t in (blind, r)]
+    print(f"two agreeing wrong views: right pair kept for {pick[0]:.1%} of points without a prior, "
+          f"{pick[1]:.1%} with one")
+    assert pick[0] > 0.5
+    assert pick[1] > 0.99
+    assert rms_cm(r.points, X[ok]) < 1.0
