@@ -53,7 +53,7 @@ class RelaxParams:
         the shoulders turns the torso too; on the studio both give the same accuracy).
     elbow_out, elbow_back: the elbow's weight direction leans this much outward and back.
     elbow_cone, inward_cone: cosines beyond which an elbow bending toward forward-up (backwards)
-        or straight inward across the body is reflected to the natural side.
+        or straight inward across the body is turned back to the edge of the natural side.
     soft_pull: fraction per sweep by which a soft (unreachable) target pulls its joint.
     settle_m: the loop stops once no joint moved more than this in a sweep.
     final_projection: set every length exactly at the end (off only to test the loop alone).
@@ -245,8 +245,8 @@ class Relaxer:
     def _elbow_hinge(self, Q, frame, free) -> None:
         """An elbow may not bend backwards: its offset from the shoulder-hand line may not point
         toward the body's forward-up beyond ``elbow_cone`` (cosine), nor straight inward across
-        the body beyond ``inward_cone``; such an offset is reflected about the plane through the
-        line (link lengths unchanged)."""
+        the body beyond ``inward_cone``; such an offset is turned about the line onto the cone's
+        edge (link lengths unchanged), where gravity then holds it."""
         left, fwd, up = frame
         n = _norm((fwd[0] + up[0], fwd[1] + up[1], fwd[2] + up[2]))
         cone, inward_cone = self.p.elbow_cone, self.p.inward_cone
@@ -266,14 +266,41 @@ class Relaxer:
             moved = False
             for d, c in ((n, cone), ((-sign * left[0], -sign * left[1], -sign * left[2]), inward_cone)):
                 da = d[0] * ax + d[1] * ay + d[2] * az
-                dn = math.sqrt(max(1.0 - da * da, 0.0))                  # |d off the line|
-                along = px * d[0] + py * d[1] + pz * d[2]                # = (offset . d_perp) * dn
-                if dn > 1e-9 and along > c * plen * dn:
-                    k = 2.0 * along / (dn * dn)                          # reflect about the plane
-                    px, py, pz = px - k * (d[0] - da * ax), py - k * (d[1] - da * ay), pz - k * (d[2] - da * az)
-                    moved = True
+                dx, dy, dz = d[0] - da * ax, d[1] - da * ay, d[2] - da * az     # d off the line
+                dn = math.sqrt(dx * dx + dy * dy + dz * dz)
+                if dn < 1e-9 or plen < 1e-9:
+                    continue
+                dx, dy, dz = dx / dn, dy / dn, dz / dn
+                along = px * dx + py * dy + pz * dz
+                if along <= c * plen:
+                    continue
+                # onto the cone's edge: keep the offset's length and its side, turn it about the line
+                wx, wy, wz = px - along * dx, py - along * dy, pz - along * dz
+                wn = math.sqrt(wx * wx + wy * wy + wz * wz)
+                if wn < 1e-9:                                            # straight at d: any side
+                    wx, wy, wz = ay * dz - az * dy, az * dx - ax * dz, ax * dy - ay * dx
+                    wn = 1.0
+                s_ = math.sqrt(max(1.0 - c * c, 0.0)) * plen / wn
+                px, py, pz = c * plen * dx + s_ * wx, c * plen * dy + s_ * wy, c * plen * dz + s_ * wz
+                moved = True
             if moved:
                 Q[e] = [S[0] + t * ax + px, S[1] + t * ay + py, S[2] + t * az + pz]
+
+    def _clamp_reach(self, Q, pinned) -> None:
+        """A pinned hand its arm cannot reach from the (placed) shoulder — too far, or too close to
+        fold onto — is moved to the nearest point the arm reaches on the shoulder -> hand line: the
+        arm stretches toward the target (the caller flags it not reached)."""
+        for s, _, h, l1, l2, _ in self.arms:
+            if not pinned[h]:
+                continue
+            S, H = Q[s], Q[h]
+            v = _sub(H, S)
+            d = math.sqrt(_dot(v, v))
+            lo, hi = abs(l1 - l2) + 0.01 * (l1 + l2), 0.995 * (l1 + l2)
+            if lo <= d <= hi:
+                continue
+            u = (v[0] / d, v[1] / d, v[2] / d) if d > 1e-9 else (0.0, -1.0, 0.0)
+            Q[h] = _comb(S, (min(max(d, lo), hi), u))
 
     def _elbow_gravity(self, grav: np.ndarray, frame, free) -> np.ndarray:
         """The gravity step with each free elbow's weight leaning outward and back."""
@@ -293,6 +320,7 @@ class Relaxer:
         ``forward_ref`` (3,): the way the user faces (default -Y).  A pinned head of a seated user
         (pinned pelvis) is first moved onto the sphere the rigid torso allows around the pelvis;
         with neither pinned, the pelvis stays where ``init`` has it (the body cannot fall away).
+        A pinned hand out of its arm's reach is moved to the nearest point it reaches.
         """
         p = self.p
         t_end = time.perf_counter() + p.time_cap_s
@@ -315,7 +343,8 @@ class Relaxer:
         else:
             s_idx = s_pos = None
         D, r = self.D, self.r
-        frame = self._place_torso(Q, fwd, 0.0, pinned)
+        frame = self._place_torso(Q, fwd, p.facing_stiffness, pinned)
+        self._clamp_reach(Q, pinned)
         P = np.array(Q)
         grav = self._elbow_gravity(grav0, frame, free_l)     # the body turns little within a frame
         rows = self._written

@@ -9,8 +9,8 @@ One :meth:`PoseSynthesiser.step` per ``effectors`` or ``targets`` message:
    frame's torso forward), the pelvis of a seated user, each seen hand at its point;
    a hand not seen holds its last place for ``hold_s``, then hangs free under gravity; a hand
    target inside the torso is moved to the torso's surface; for a target beyond reach (or too
-   close to the shoulder to fold onto) the arm stretches toward it, the hand pinned at the nearest
-   point it reaches (flagged not reached);
+   close to the shoulder to fold onto) the arm stretches toward it, the relaxer pinning the hand
+   at the nearest point it reaches (flagged not reached);
 4. relax (warm-started from the previous frame), fit the body parts, carry the finger postures.
 
 No input makes it raise anything but :class:`MessageError` (a malformed message), and nothing it
@@ -163,7 +163,10 @@ class PoseSynthesiser:
     # --- one frame ---------------------------------------------------------------------------
     def solve(self, pts: dict[str, np.ndarray | None], t_s: float, warm: bool = True
               ) -> tuple[RelaxResult, dict, dict]:
-        """Relax onto parsed points; returns the result, the flags and the targets used."""
+        """Relax onto parsed points ({name: (3,) or None}; non-finite counts as not seen);
+        returns the result, the flags and the targets used."""
+        pts = {k: None if v is None or not np.isfinite(v).all() else np.asarray(v, np.float64)
+               for k, v in pts.items()}
         if self.estimator is not None and not self.estimator.frozen:
             h = self.estimator.update(t_s, pts["face"])
             if abs(h - self.sk.height_m) > 0.01 or (self.estimator.frozen and h != self.sk.height_m):
@@ -185,16 +188,8 @@ class PoseSynthesiser:
             if target is None:
                 continue
             targets[hand] = target
-            target, inside = self._out_of_torso(target, init, frame)
-            shoulder, j, l1, l2 = self.arm[hand]
-            dist = float(np.linalg.norm(target - init[shoulder]))
-            lo, hi = abs(l1 - l2) + 0.01, (l1 + l2) * 0.99
-            if not lo <= dist <= hi:
-                # out of reach (or too close to fold onto): the arm stretches toward it, the hand
-                # held at the nearest point it reaches along the shoulder -> target line
-                u = (target - init[shoulder]) / max(dist, 1e-9) if dist > 1e-9 else frame[:, 1]
-                target = init[shoulder] + u * float(np.clip(dist, lo, hi))
-            pins[j] = target
+            target, _ = self._out_of_torso(target, init, frame)
+            pins[self.arm[hand][1]] = target                # the relaxer keeps it within reach
         k = float(self.opts["torso_follows_face"])
         facing = _unit(np.array([0.0, -1.0, 0.0]) * (1.0 - k) + self.heading * k)
         self.pins = {sk.names[j]: p for j, p in pins.items()}
