@@ -63,3 +63,27 @@ def test_any_targets_give_a_finite_exact_skeleton(frames, seated, estimate_heigh
         for link in out["links"].values():
             assert np.all(np.isfinite(link["position"])) and np.all(np.isfinite(link["rotation"]))
             assert abs(np.linalg.norm(link["rotation"]) - 1.0) < 1e-9
+
+
+def test_a_long_random_walk_with_dropouts_stays_exact_and_settles():
+    """1000 frames of fast, jittery hands (about 3 cm a frame), lost hands and NaN: every frame
+    finite and exact, and nearly every frame settles well before the cap."""
+    rng = np.random.default_rng(1)
+    s = PoseSynthesiser({})
+    lh, rh, face = np.array([0.25, -0.35, 0.85]), np.array([-0.25, -0.35, 0.85]), FACE.copy()
+    its, unsettled = [], 0
+    for i in range(1000):
+        lh = np.clip(lh + rng.normal(0, 0.01, 3), [-0.6, -0.9, 0.3], [0.8, 0.3, 1.6])
+        rh = np.clip(rh + rng.normal(0, 0.01, 3), [-0.8, -0.9, 0.3], [0.6, 0.3, 1.6])
+        face = np.clip(face + rng.normal(0, 0.002, 3), [-0.2, -0.3, 1.0], [0.2, 0.1, 1.3])
+        pts = {"face": face, "left_hand": None if rng.random() < 0.05 else lh,
+               "right_hand": None if rng.random() < 0.05 else rh}
+        if rng.random() < 0.01:
+            pts["left_hand"] = np.array([np.nan, 0.0, 0.0])
+        out = s.step(as_body(pts), i / 30)
+        P = s.sk.pose_array(out["joints"])
+        assert np.all(np.isfinite(P)) and np.abs(s.sk.link_errors(P)).max() <= 1e-3
+        its.append(out["iterations"])
+        unsettled += not out["converged"]
+    assert np.percentile(its, 95) < 40
+    assert unsettled <= 5
