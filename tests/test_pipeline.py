@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import signal
 
-from conftest import run_kagami
+from kagami.runtime.testing import run_kagami
 
 STAGES = ["capture", "blob-tracker", "triangulator", "pose-synthesiser"]
 

@@ -111,7 +111,8 @@ def cmd_up(args) -> int:
     log_dir = Path(args.log_dir) if args.log_dir else None
     if table and log_dir is None:  # the live table owns the terminal: service logs go to files
         log_dir = graph.root / "out" / "logs"
-    title = f"kagami up: {source or graph.service('capture').options.get('source', '?')}"
+    default_source = graph.services["capture"].options.get("source") if "capture" in graph.services else None
+    title = f"kagami up: {', '.join(services)}" + (f" on {source or default_source}" if (source or default_source) else "")
     if overrides.get("capture", {}).get("scenario"):
         title += f" ({overrides['capture']['scenario']})"
     sup = Supervisor(graph, services, cameras_path=cameras, overrides=overrides, duration_s=args.duration,

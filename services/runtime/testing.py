@@ -9,6 +9,10 @@ not travel fails here as it would on the bus.
 """
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
+import sys
 import time
 from typing import Iterable, Iterator
 
@@ -89,3 +93,54 @@ class FakeNode(BaseNode):
 
     def on(self, topic: str) -> list[Message]:
         return [m for m in self.published if m.topic == topic]
+
+
+# --- process-level tests: the real `kagami` command as a child process ------------------------
+def kagami_cmd(*args: str) -> list[str]:
+    return [sys.executable, "-m", "kagami.cli.main", *args]
+
+
+class KagamiProcess:
+    """A `kagami ...` child process (own process group) whose output is collected."""
+
+    def __init__(self, *args: str, env: dict | None = None):
+        self.args = args
+        self.proc = subprocess.Popen(kagami_cmd(*args), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     env={**os.environ, **(env or {})}, start_new_session=True, text=True)
+
+    def wait(self, timeout: float) -> tuple[int, str]:
+        """(exit code, output); raises AssertionError (after killing it) if it runs past ``timeout``."""
+        try:
+            out, _ = self.proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.kill()
+            out, _ = self.proc.communicate()
+            raise AssertionError(f"kagami {' '.join(self.args)} did not finish in {timeout} s:\n{out}")
+        return self.proc.returncode, out
+
+    def kill(self) -> None:
+        """SIGTERM (so `kagami up` stops its children and frees their ports), SIGKILL after 8 s."""
+        if self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, signal.SIGTERM)
+                self.proc.wait(timeout=8)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
+def run_kagami(*args: str, timeout: float = 60, env: dict | None = None) -> tuple[int, str]:
+    """Run `kagami ...` to completion: (exit code, output)."""
+    return KagamiProcess(*args, env=env).wait(timeout)
+
+
+def wait_for(predicate, timeout: float, interval: float = 0.05, what: str = "condition"):
+    """Poll ``predicate`` until it returns something true (returned), or fail after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(interval)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")

@@ -12,10 +12,13 @@ import numpy as np
 import pytest
 import zmq
 
-from conftest import TOY_PIPELINE, run_kagami, wait_for
+from pathlib import Path
+
+from kagami.runtime.testing import run_kagami, wait_for
 
 from kagami.runtime.messages import Message, decode, encode
 
+TOY_PIPELINE = Path(__file__).resolve().parent / "toy_pipeline.yaml"
 TOY = ("--pipeline", str(TOY_PIPELINE))
 TICKS = "tcp://127.0.0.1:15600"
 STATUS = {"ticker": "tcp://127.0.0.1:15690", "echo": "tcp://127.0.0.1:15691"}
