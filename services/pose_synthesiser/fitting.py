@@ -7,7 +7,9 @@ link's rest frame (local X = the body's left, as far as the rest direction allow
 its current direction by the smallest rotation that does so, measured in its parent's frame: the
 torso's frame (left from the shoulder line, up from pelvis to neck) for torso, head, shoulder and
 upper-arm links; the upper arm's frame for the forearm (the elbow is a hinge).  The result moves
-continuously with the pose, and quaternion signs are kept continuous from frame to frame.
+continuously with the pose, and quaternion signs are kept continuous from frame to frame.  (Only a
+link turned exactly opposite its rest direction — an upper arm pointing straight up — has no
+smallest rotation; it takes a half turn about an axis across it, where the twist may jump.)
 
 Quaternions are ``[w, x, y, z]``, unit, rotating the part's local frame into the world.
 """
