@@ -1,1 +1,10 @@
+"""kagami.pose_synthesiser: the spring-and-gravity skeleton of paper §2.2 (DESIGN §1.3).
 
+- :mod:`.skeleton`: config/skeleton.yaml as index arrays, scaling, the user's height estimate;
+- :mod:`.relax`: the relaxation (equations 1 and 2) with its constraints, and the final projection;
+- :mod:`.synthesis`: one frame: points -> pins (head from the face, holds, reach) -> relax -> body;
+- :mod:`.fitting`: a translation and a quaternion per link, with a consistent twist;
+- :mod:`.postures`: the afforded finger postures;
+- :mod:`.fabrik`: the FABRIK baseline; :mod:`.bench` (``kagami bench pose``) and :mod:`.plots`;
+- :mod:`.service`: the process shell (``targets`` / ``effectors`` in, ``skeleton`` out).
+"""
