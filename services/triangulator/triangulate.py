@@ -194,11 +194,14 @@ class Triangulator:
         w = np.zeros((m, len(pairs), v))
         for k, (i, j) in enumerate(pairs):
             w[:, k, i], w[:, k, j] = used[:, i], used[:, j]
-        cand = closest_point(self.centers, np.repeat(dirs, len(pairs), axis=0),
-                             w.reshape(-1, v)).reshape(m, len(pairs), 3)
-        ok = np.isfinite(cand).all(axis=2)
-        res = self.reprojection(np.where(ok[..., None], cand, 0.0), norm)   # (M, pairs, V)
-        inlier = used[:, None, :] & (res <= self.max_reprojection_px) & ok[..., None]
+        dirs_k = np.repeat(dirs, len(pairs), axis=0)
+        cand = closest_point(self.centers, dirs_k, w.reshape(-1, v)).reshape(m, len(pairs), 3)
+        for _ in range(2):  # the pair's point, then the point of all the views it agrees with
+            ok = np.isfinite(cand).all(axis=2)
+            res = self.reprojection(np.where(ok[..., None], cand, 0.0), norm)   # (M, pairs, V)
+            inlier = used[:, None, :] & (res <= self.max_reprojection_px) & ok[..., None]
+            refit = closest_point(self.centers, dirs_k, inlier.reshape(-1, v).astype(np.float64))
+            cand = np.where(np.isfinite(refit), refit, cand.reshape(-1, 3)).reshape(m, len(pairs), 3)
         n_in = inlier.sum(axis=2)
         spread = np.where(inlier, res, 0.0).sum(axis=2)
         tie = spread
