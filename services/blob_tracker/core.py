@@ -7,7 +7,10 @@ tracked blobs.  :func:`check_frame` is the gate every frame passes first.
 Start-up with ``skin_model: auto``: the permissive Cr-Cb rule finds candidates without the motion
 gate; once the face track has held for ``seed_after`` frames, the Cr-Cb ratio histogram is seeded
 from the face blob's pixels and the learned model takes over.  Then every ``refresh_every`` frames
-the histograms blend in pixels of the confidently tracked blobs (rate ``refresh_rate``).
+the histograms blend in pixels of the confidently tracked blobs (rate ``refresh_rate``).  With
+``share_skin`` (one process serving several cameras) a camera still learning adopts the first model
+another camera has learned (:func:`share_skin`): an oblique view may see skin-coloured clutter
+where its face should be before it sees the face.
 """
 from __future__ import annotations
 
@@ -23,7 +26,7 @@ from .markers import MarkerDetector
 from .segment import Segmenter
 from .seeding import dominant_skin
 from .skin import SkinModel
-from .tracker import LABELS, LabelTracker, face_prior, side_sign
+from .tracker import LABELS, LabelTracker, face_prior, lateral_fn, side_sign
 
 log = logging.getLogger(__name__)
 
@@ -41,6 +44,7 @@ DEFAULTS = {
     "refresh_every": 15,     # frames between skin-model refreshes (0: never)
     "refresh_rate": 0.05,    # blend rate of a refresh
     "skin_threshold": 0.5,   # skin probability threshold of the learned model
+    "share_skin": True,      # cameras of one process share the first learned skin model
     "lost_after": 8,         # frames missing before a label is re-acquired from priors
     "markers": True,         # detect ArUco markers in the same pass
     "marker_idle_every": 2,  # full-frame marker search period (frames) while none is seen
@@ -94,7 +98,7 @@ class CameraTracker:
         self.segmenter = Segmenter(self.skin, self.background, float(o["scale"]), float(o["min_area_px"]),
                                    int(o["max_candidates"]), bool(o["refine"]))
         self.tracker = LabelTracker(camera.image_size, side_sign(camera), face_prior(camera),
-                                    lost_after=int(o["lost_after"]))
+                                    lost_after=int(o["lost_after"]), lateral=lateral_fn(camera))
         self.markers = MarkerDetector(o["marker_dictionary"], idle_every=int(o["marker_idle_every"]),
                                       full_every=int(o["marker_full_every"])) if o["markers"] else None
         self.keep: np.ndarray | None = None
@@ -130,6 +134,16 @@ class CameraTracker:
         self.last_seg = seg
         return {"blobs": blobs, "missing": [lab for lab in LABELS if blobs[lab] is None],
                 "candidates": len(seg.candidates), "markers": marks}
+
+    def adopt(self, donor: SkinModel, name: str = "?") -> None:
+        """Take another camera's learned skin model as this camera's (start-up shortcut: a side view
+        may see clutter near where its face should be before it sees the face)."""
+        self.skin.skin, self.skin.scene = donor.skin.copy(), donor.scene.copy()
+        self.skin._rebuild()
+        self.seeding = "final"
+        self.tracker.reset()          # what it tracked under the old model may have been clutter
+        self.keep = None
+        log.info("%s: skin model adopted from %s", self.camera.name, name)
 
     def _tracked_mask(self, seg) -> np.ndarray | None:
         idx = sorted({int(seg.candidates[k].index) for k in self.tracker.assigned if k >= 0})
@@ -207,3 +221,18 @@ class CameraTracker:
         scene = cv2.bitwise_not(cv2.dilate(mask, _K5, iterations=2))
         rate = float(self.o["refresh_rate"])
         self.skin.update(seg.small, mask, scene, rate_skin=rate, rate_scene=rate / 2)
+
+
+def share_skin(states: dict) -> None:
+    """Cameras still learning their skin model (``auto``) adopt the first learned one of the others.
+
+    Args:
+        states: camera name -> :class:`CameraTracker` served by one process.
+    """
+    donors = [(n, s) for n, s in states.items() if s.auto and s.seeding == "final"]
+    if not donors:
+        return
+    name, donor = donors[0]
+    for n, s in states.items():
+        if s.auto and s.seeding != "final":
+            s.adopt(donor.skin, name)

@@ -23,7 +23,7 @@ import time
 import cv2
 import numpy as np
 
-from .core import CameraTracker
+from .core import CameraTracker, share_skin
 from .skin import PERMISSIVE_HI, PERMISSIVE_LO
 from .tracker import LABELS
 
@@ -113,6 +113,8 @@ def run_scenario(studio, rig, scenario: str, frames=None, options: dict | None =
                         for lab in LABELS], float)
         for name, img in fr.images.items():
             tr = trackers[name]
+            if tr.o["share_skin"] and tr.seeding != "final":
+                share_skin(trackers)
             t0 = time.perf_counter()
             out = tr.step(img)
             t_ms.append((time.perf_counter() - t0) * 1e3)

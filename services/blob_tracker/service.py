@@ -14,7 +14,7 @@ from pathlib import Path
 
 from kagami.runtime.errors import ConfigError, KagamiError
 
-from .core import DEFAULTS, CameraTracker, check_frame
+from .core import DEFAULTS, CameraTracker, check_frame, share_skin
 from .errors import FrameError
 from .skin import SkinModel
 
@@ -96,6 +96,8 @@ class BlobTrackerShell:
                 log.info("%s: first frame (seq %d); tracking it", cam_name, msg.seq)
             self.states[cam_name] = state
         self.last_seq[cam_name] = msg.seq
+        if self.options.get("share_skin", True) and state.seeding != "final":
+            share_skin(self.states)
         t0 = time.perf_counter()
         out = state.step(image)
         ms = (time.perf_counter() - t0) * 1e3

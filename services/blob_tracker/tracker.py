@@ -16,8 +16,10 @@ a hand hidden for at most 5 frames by its constant-velocity prediction while tha
 missing (``None``): never invented.
 
 Lost labels are re-acquired with priors from the calibration: the face near where the rest pose
-projects and about the size it should have; a hand must move and lie on its own side of the face
-(the side is decided per camera by :func:`side_sign`, never hard-coded).
+projects and about the size it should have; a hand should lie on its own side of the body, judged
+in the world: its ray meets the working plane in front of the user (seated at the origin,
+docs/contracts.md) on the person's left (+X) or right (:func:`lateral_fn`, so oblique views work
+too, where both hands may lie on one side of the face in the image; never hard-coded per camera).
 """
 from __future__ import annotations
 
@@ -97,21 +99,39 @@ def _combos(k: int) -> np.ndarray:
 _COMBOS = {k: _combos(k) for k in range(0, 9)}
 
 
+def lateral_fn(camera, plane_y: float = -0.3):
+    """pixels (K, 2) -> (K,) the person-left coordinate X (metres, +X = the person's own left) where
+    each pixel's ray meets the frontal plane ``y = plane_y`` (the working space in front of a seated
+    user, docs/contracts.md); NaN where the ray runs parallel to it or away from it.
+
+    Works for oblique views too, where both hands can lie on one side of the face in the image.
+    """
+    def lateral(pixels: np.ndarray) -> np.ndarray:
+        o, d = camera.rays(np.asarray(pixels, float).reshape(-1, 2))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (plane_y - o[:, 1]) / d[:, 1]
+            x = o[:, 0] + t * d[:, 0]
+        return np.where(np.isfinite(t) & (t > 0), x, np.nan)
+    return lateral
+
+
 class LabelTracker:
     """Tracks of one camera.
 
     Args:
         image_size: (w, h) of the camera, pixels.
-        side: :func:`side_sign` of the camera.
+        side: :func:`side_sign` of the camera (used when ``lateral`` is None).
+        lateral: :func:`lateral_fn` of the camera, the side test of a hand candidate.
         prior: :func:`face_prior` of the camera (or None: the upper middle of the image).
         lost_after: a label missing this many frames is re-acquired with priors only.
         sigma_px: base prediction uncertainty, pixels.
     """
 
     def __init__(self, image_size, side: float = 1.0, prior=None, lost_after: int = 8,
-                 sigma_px: float = 10.0):
+                 sigma_px: float = 10.0, lateral=None):
         self.w, self.h = int(image_size[0]), int(image_size[1])
         self.side = float(side)
+        self.lateral = lateral
         if prior is None:
             prior = (np.array([self.w / 2, self.h / 3]), 0.02 * self.w * self.h)
         self.prior_uv, self.prior_area = np.asarray(prior[0], float), float(prior[1])
@@ -120,6 +140,11 @@ class LabelTracker:
         self.tracks = [Track(lab) for lab in LABELS]
         self._next_id = 0
         self.assigned: list[int] = [-1, -1, -1]   # candidate index per track this frame
+
+    def reset(self) -> None:
+        """Forget every track (labels are re-acquired from the priors; track ids keep counting)."""
+        self.tracks = [Track(lab) for lab in LABELS]
+        self.assigned = [-1, -1, -1]
 
     # --- costs ----------------------------------------------------------------------------
     def _acquire_cost(self, t: int, c: np.ndarray, a: np.ndarray, moving: np.ndarray,
@@ -133,10 +158,13 @@ class LabelTracker:
             d = np.linalg.norm(c - ref, axis=1) / (0.15 * self.w)
             cost = d**2 + (np.log(a / ref_area) / 0.6) ** 2 + 0.5 * (elong - 1.3) ** 2
             return cost + 2.0 * border
-        ref_u = face.pos[0] if face_ok else self.prior_uv[0]
         want = 1.0 if t == LEFT else -1.0
-        s = self.side * want * (c[:, 0] - ref_u)           # > 0: on the label's own side
-        cost = np.where(s > 0, 0.0, 3.0 + np.minimum(-s, 200) / 40.0)
+        if self.lateral is not None:      # metres to the person's own left of the body's midline x = 0
+            s = np.nan_to_num(want * self.lateral(c), nan=0.0) / 0.1
+        else:                             # image columns, by the camera's side sign
+            ref_u = face.pos[0] if face_ok else self.prior_uv[0]
+            s = self.side * want * (c[:, 0] - ref_u) / 40.0
+        cost = np.where(s > 0, 0.0, 3.0 + np.minimum(-s, 5.0))   # > 0: on the label's own side
         ref_area = (face.area if face_ok else self.prior_area) * 0.35
         cost = cost + (np.log(a / ref_area) / 0.9) ** 2
         if gated:
