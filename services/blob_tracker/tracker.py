@@ -316,8 +316,8 @@ class LabelTracker:
         """Update the tracks sharing one blob; label -> report, or None where the blob hides it.
 
         Each member's appearance template is searched around its prediction (on the shared blob
-        only); two hands may not claim the same place (the better match keeps it; a hand in front of
-        the face may).  A placed
+        only); two hands matched at the same place are both left unplaced (the hands look alike: the
+        match says nothing about which is which; a hand in front of the face may overlap it).  A placed
         member reports with confidence <= 0.5 (half its match score).  Without a match a dominant
         member (1.8x the others' area: the face under a hand) takes the local centroid of the blob around its prediction
         (confidence 0.4); a smaller one that was still takes the centroid of what the placed
@@ -337,14 +337,17 @@ class LabelTracker:
                     f = None        # a match must lie on the shared blob
             found[t] = f
         placed = []
-        for t in sorted(members, key=lambda j: -(found[j][1] if found[j] else -1)):
+        for t in members:                 # two hands matched at one place: neither is trusted
             f = found[t]
             if f is None:
                 continue
-            if any(np.linalg.norm(f[0] - found[j][0]) < 0.5 * min(self.tracks[t].size.min(),
-                                                                  self.tracks[j].size.min())
-                   and FACE not in (t, j) for j in placed):
+            clash = [j for j in placed if FACE not in (t, j) and np.linalg.norm(f[0] - found[j][0])
+                     < 0.5 * min(self.tracks[t].size.min(), self.tracks[j].size.min())]
+            if clash:
                 found[t] = None
+                for j in clash:
+                    found[j] = None
+                    placed.remove(j)
             else:
                 placed.append(t)
         out = {}
