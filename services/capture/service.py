@@ -28,6 +28,8 @@ OPTIONS = {
                                 #   loops its script, a video folder ends)
     "seed": 0,                  # synthetic studio randomness
     "fps": 30.0,                # synthetic studio frame rate
+    "performer_height_m": None, # synthetic studio: the performer's height (None: 1.70 m reference)
+    "noise": True,              # synthetic studio: sensor noise, blur and light drift
     "cameras": None,            # cameras.yaml overriding ctx.rig (required for camera:<ids>)
     "max_frames": None,         # stop after this many ticks
     "flow_window": 1,           # rate max: ticks in flight ahead of the sinks (1 = lossless

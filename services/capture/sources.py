@@ -106,13 +106,17 @@ class SyntheticSource(FrameSource):
     """
 
     def __init__(self, rig: CameraRig, scenario: str = "tea", seed: int = 0, fps: float = 30.0,
-                 loop: bool = False, studio_factory: Callable | None = None):
+                 loop: bool = False, studio_factory: Callable | None = None,
+                 height_m: float | None = None, noise: bool = True):
+        """``height_m``: the performer's height (None: the skeleton's reference); ``noise``: False
+        for clean images (no sensor noise, blur or light drift)."""
         if studio_factory is None:
             from kagami.capture.studio import Studio as studio_factory  # noqa: N813
         self.rig = rig
         self.fps = float(fps)
         self.loop = bool(loop)
-        self.studio = studio_factory(rig, scenario=scenario, seed=seed, fps=self.fps)
+        extra = {k: v for k, v in (("height_m", height_m), ("noise", noise)) if v not in (None, True)}
+        self.studio = studio_factory(rig, scenario=scenario, seed=seed, fps=self.fps, **extra)
         self.n_frames = int(self.studio.n_frames)
         if self.n_frames <= 0:
             raise SourceError(f"synthetic studio: scenario {scenario!r} has no frames at {fps} fps")
@@ -191,7 +195,8 @@ def open_source(spec: str, options: dict, rig: CameraRig | None = None, **factor
         return SyntheticSource(rig, scenario=str(options.get("scenario", "tea")),
                                seed=int(options.get("seed", 0)), fps=float(options.get("fps", 30.0)),
                                loop=options.get("loop") is not False,  # the studio loops unless told not to
-                               studio_factory=factories.get("studio_factory"))
+                               studio_factory=factories.get("studio_factory"),
+                               height_m=options.get("performer_height_m"), noise=options.get("noise", True) is not False)
     from kagami.capture.camera import CameraSource
     rate = options.get("rate")
     return CameraSource(parse_devices(arg), rig,
