@@ -1,6 +1,7 @@
 """SyntheticSource over the studio API, and the rate meter."""
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from kagami.capture.sources import RateMeter, SyntheticSource, open_source
@@ -45,3 +46,16 @@ def test_rate_meter():
     for k in range(10):
         m.tick(k * 0.04)
     assert m.rate() == pytest.approx(25.0)
+
+
+def test_performer_height_and_clean_images_reach_the_studio():
+    from kagami.runtime.cameras import CameraRig
+    from kagami.runtime.paths import config_dir
+
+    rig = CameraRig.load(config_dir() / "cameras" / "studio.yaml")
+    tall = open_source("synthetic", {"scenario": "tea", "performer_height_m": 1.90, "noise": False}, rig=rig).read()
+    ref = open_source("synthetic", {"scenario": "tea", "noise": False}, rig=rig).read()
+    assert tall.truth["joints"]["head"][2] > ref.truth["joints"]["head"][2] + 0.05
+    noisy = open_source("synthetic", {"scenario": "tea"}, rig=rig).read()
+    diff = np.abs(noisy.images["cam0"].astype(int) - ref.images["cam0"].astype(int))
+    assert diff.mean() > 1.0, "the default images carry sensor noise; noise=False ones do not"
