@@ -25,45 +25,18 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-import math
 
-import cv2
 import numpy as np
 
 from . import appearance
+from .merge import report
+from .merge import resolve
 from .segment import Segmentation
+from .views import face_prior, lateral_fn, side_sign  # noqa: F401  (re-exported)
 
 LABELS = ("face", "left_hand", "right_hand")
 FACE, LEFT, RIGHT = 0, 1, 2
 INF = 1e9
-
-
-def side_sign(camera) -> float:
-    """+1 if the person's own left appears at larger u (image right) in this camera, else -1.
-
-    Projects the world points (+0.2, 0, 1.0) (person's left) and (-0.2, 0, 1.0) (person's right);
-    the person faces -Y and their left is +X (docs/contracts.md).
-    """
-    px = camera.project(np.array([[0.2, 0.0, 1.0], [-0.2, 0.0, 1.0]]))
-    if not np.isfinite(px).all():
-        return 1.0
-    return 1.0 if px[0, 0] > px[1, 0] else -1.0
-
-
-def face_prior(camera, face_point=(0.0, -0.12, 1.19), radii=(0.062, 0.082)):
-    """Where and how big the face of a seated user in the rest pose appears in this camera.
-
-    Returns:
-        ((2,) pixel [u, v], expected area in px) or None if it does not project into the image.
-    """
-    p = np.asarray(face_point, float)[None]
-    uv = camera.project(p)[0]
-    if not np.isfinite(uv).all():
-        return None
-    depth = float(camera.world_to_camera(p)[0, 2])
-    f = float(camera.K[0, 0] + camera.K[1, 1]) / 2
-    area = math.pi * (f * radii[0] / depth) * (f * radii[1] / depth)
-    return uv, area
 
 
 @dataclasses.dataclass
@@ -97,22 +70,6 @@ def _combos(k: int) -> np.ndarray:
 
 
 _COMBOS = {k: _combos(k) for k in range(0, 9)}
-
-
-def lateral_fn(camera, plane_y: float = -0.3):
-    """pixels (K, 2) -> (K,) the person-left coordinate X (metres, +X = the person's own left) where
-    each pixel's ray meets the frontal plane ``y = plane_y`` (the working space in front of a seated
-    user, docs/contracts.md); NaN where the ray runs parallel to it or away from it.
-
-    Works for oblique views too, where both hands can lie on one side of the face in the image.
-    """
-    def lateral(pixels: np.ndarray) -> np.ndarray:
-        o, d = camera.rays(np.asarray(pixels, float).reshape(-1, 2))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (plane_y - o[:, 1]) / d[:, 1]
-            x = o[:, 0] + t * d[:, 0]
-        return np.where(np.isfinite(t) & (t > 0), x, np.nan)
-    return lateral
 
 
 class LabelTracker:
@@ -304,144 +261,9 @@ class LabelTracker:
                 conf = (0.9 if not cand.border else 0.5) * (0.7 if was_lost else 1.0)
                 if gray is not None and conf >= 0.8 and (tr.template is None or tr.frames_tracked % 3 == 0):
                     tr.template = appearance.grab(gray, seg.labels, cand.index, seg.scale, cand.bbox, new)
-                out[tr.label] = _report(new, cand.area, cand.bbox, cand.orientation_rad, conf, tr.track_id, [])
+                out[tr.label] = report(new, cand.area, cand.bbox, cand.orientation_rad, conf, tr.track_id, [])
             tr.missing = 0
             tr.frames_tracked += 1
         for k, members in groups.items():
-            out.update(self._merged(members, seg, seg.candidates[k], gray))
+            out.update(resolve(self.tracks, members, seg, seg.candidates[k], gray))
         return out
-
-
-    def _merged(self, members: list[int], seg: Segmentation, cand, gray) -> dict:
-        """Update the tracks sharing one blob; label -> report, or None where the blob hides it.
-
-        Each member's appearance template is searched around its prediction (on the shared blob
-        only); two hands matched at the same place are both left unplaced (the hands look alike: the
-        match says nothing about which is which; a hand in front of the face may overlap it).  A placed
-        member reports with confidence <= 0.5 (half its match score).  Without a match a dominant
-        member (1.8x the others' area: the face under a hand) takes the local centroid of the blob around its prediction
-        (confidence 0.4); a smaller one that was still takes the centroid of what the placed
-        members' ellipses leave of the blob, if that is at least 30 % of its area and near its
-        prediction (confidence 0.3: a hand lying still while the other passes over it); otherwise it is
-        hidden (behind the other hand): kept at its constant-velocity prediction, reported there
-        (confidence 0.15, source ``predicted``) while that lies on the shared blob for at most 5
-        frames, missing after that.
-        """
-        found = {}
-        for t in members:
-            tr = self.tracks[t]
-            f = None
-            if gray is not None and tr.template is not None:
-                f = appearance.locate(gray, tr.template, tr.predict(), 0.5 * float(max(tr.size)) + 8)
-                if f is not None and _label_at(seg, f[0]) != cand.index:
-                    f = None        # a match must lie on the shared blob
-            found[t] = f
-        placed = []
-        for t in members:                 # two hands matched at one place: neither is trusted
-            f = found[t]
-            if f is None:
-                continue
-            clash = [j for j in placed if FACE not in (t, j) and np.linalg.norm(f[0] - found[j][0])
-                     < 0.5 * min(self.tracks[t].size.min(), self.tracks[j].size.min())]
-            if clash:
-                found[t] = None
-                for j in clash:
-                    found[j] = None
-                    placed.remove(j)
-            else:
-                placed.append(t)
-        out = {}
-        for t in members:
-            tr = self.tracks[t]
-            partners = [self.tracks[j].label for j in members if j != t]
-            dominant = all(tr.area >= 1.8 * self.tracks[j].area for j in members if j != t)
-            pred = tr.predict()
-            tr.merged = True
-            tr.merged_frames += 1
-            tr.hidden = 0
-            if found[t] is not None:
-                est, conf, source = found[t][0], 0.5 * found[t][1], "template"
-                tr.vel = 0.7 * tr.vel + 0.3 * (est - tr.pos)
-            elif dominant:
-                est, conf, source = _mean_shift(seg, cand.index, pred, tr.size), 0.4, "local"
-                tr.vel = 0.7 * tr.vel
-            elif placed and float(np.linalg.norm(tr.vel)) < 3.0 and (rest := _remainder(
-                    seg, cand.index, [self.tracks[j] for j in placed], 0.3 * tr.area)) is not None \
-                    and np.linalg.norm(rest - pred) < 0.6 * float(max(tr.size)):
-                est, conf, source = rest, 0.3, "remainder"   # what the placed members leave
-                tr.vel = 0.7 * tr.vel + 0.3 * (est - tr.pos)
-            else:
-                tr.pos = tr.pos + tr.vel
-                tr.vel = 0.9 * tr.vel
-                tr.hidden += 1
-                if tr.hidden > 5 or _label_at(seg, tr.pos) != cand.index:
-                    out[tr.label] = None
-                    continue
-                est, conf, source = tr.pos, 0.15, "predicted"   # briefly hidden, still on the blob
-            tr.pos = est
-            w, h = tr.size
-            box = (int(round(est[0] - w / 2)), int(round(est[1] - h / 2)), int(w), int(h))
-            out[tr.label] = _report(est, tr.area, box, cand.orientation_rad, conf, tr.track_id, partners,
-                                    source)
-        return out
-
-
-def _remainder(seg: Segmentation, index: int, placed: list[Track], min_area: float) -> np.ndarray | None:
-    """Centroid (full-res [u, v]) of the largest part of blob ``index`` outside the ellipses
-    (each track's box-inscribed ellipse at its position) of the ``placed`` tracks, or None if that
-    part is smaller than ``min_area`` full-res pixels."""
-    unit = 1.0 / seg.scale
-    shift = 0.5 * (unit - 1.0)
-    mask = cv2.compare(seg.labels, int(index), cv2.CMP_EQ)
-    for tr in placed:
-        c = (tr.pos - shift) / unit
-        axes = (int(max(1, tr.size[0] / unit / 2)), int(max(1, tr.size[1] / unit / 2)))
-        cv2.ellipse(mask, (int(round(c[0])), int(round(c[1]))), axes, 0, 0, 360, 0, -1)
-    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-    n, lab, stats, cents = cv2.connectedComponentsWithStats(mask)
-    if n < 2:
-        return None
-    best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-    if stats[best, cv2.CC_STAT_AREA] * unit * unit < min_area:
-        return None
-    return cents[best] * unit + shift
-
-
-def _label_at(seg: Segmentation, p) -> int:
-    """Component label at full-res pixel ``p`` (0 outside the image)."""
-    unit = 1.0 / seg.scale
-    x, y = int(round((p[0] - 0.5 * (unit - 1)) / unit)), int(round((p[1] - 0.5 * (unit - 1)) / unit))
-    h, w = seg.labels.shape
-    return int(seg.labels[y, x]) if 0 <= x < w and 0 <= y < h else 0
-
-
-def _report(c, area, bbox, theta, conf, tid, merged_with, source="blob") -> dict:
-    return {"centroid": [float(c[0]), float(c[1])], "area": float(area),
-            "bbox": [int(v) for v in bbox], "orientation_rad": float(theta),
-            "confidence": float(round(conf, 3)), "track_id": int(tid), "merged_with": list(merged_with),
-            "source": source}
-
-
-def _mean_shift(seg: Segmentation, index: int, start: np.ndarray, size: np.ndarray, steps: int = 4) -> np.ndarray:
-    """Centroid of component ``index``'s pixels in a window of ``size`` (full-res w, h) moved from
-    ``start`` (full-res [u, v]) a few mean-shift steps; the start if the window holds none."""
-    unit = 1.0 / seg.scale
-    shift = 0.5 * (unit - 1.0)
-    p = (np.asarray(start, float) - shift) / unit
-    half = np.maximum(np.asarray(size, float) / unit / 2, 2.0)
-    lab = seg.labels
-    h, w = lab.shape
-    for _ in range(steps):
-        x0, x1 = int(max(0, p[0] - half[0])), int(min(w, p[0] + half[0] + 1))
-        y0, y1 = int(max(0, p[1] - half[1])), int(min(h, p[1] + half[1] + 1))
-        if x1 <= x0 or y1 <= y0:
-            break
-        ys, xs = np.nonzero(lab[y0:y1, x0:x1] == index)
-        if len(xs) == 0:
-            break
-        q = np.array([xs.mean() + x0, ys.mean() + y0])
-        if np.linalg.norm(q - p) < 0.25:
-            p = q
-            break
-        p = q
-    return p * unit + shift

@@ -1,0 +1,54 @@
+"""How a camera sees the seated user: which image side is the person's left, where the face is.
+
+All from the calibration (docs/contracts.md: the user sits at the origin, faces -Y, their own left
+is +X), never hard-coded per camera.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def side_sign(camera) -> float:
+    """+1 if the person's own left appears at larger u (image right) in this camera, else -1.
+
+    Projects the world points (+0.2, 0, 1.0) (person's left) and (-0.2, 0, 1.0) (person's right);
+    the person faces -Y and their left is +X (docs/contracts.md).
+    """
+    px = camera.project(np.array([[0.2, 0.0, 1.0], [-0.2, 0.0, 1.0]]))
+    if not np.isfinite(px).all():
+        return 1.0
+    return 1.0 if px[0, 0] > px[1, 0] else -1.0
+
+
+def face_prior(camera, face_point=(0.0, -0.12, 1.19), radii=(0.062, 0.082)):
+    """Where and how big the face of a seated user in the rest pose appears in this camera.
+
+    Returns:
+        ((2,) pixel [u, v], expected area in px) or None if it does not project into the image.
+    """
+    p = np.asarray(face_point, float)[None]
+    uv = camera.project(p)[0]
+    if not np.isfinite(uv).all():
+        return None
+    depth = float(camera.world_to_camera(p)[0, 2])
+    f = float(camera.K[0, 0] + camera.K[1, 1]) / 2
+    area = math.pi * (f * radii[0] / depth) * (f * radii[1] / depth)
+    return uv, area
+
+
+def lateral_fn(camera, plane_y: float = -0.3):
+    """pixels (K, 2) -> (K,) the person-left coordinate X (metres, +X = the person's own left) where
+    each pixel's ray meets the frontal plane ``y = plane_y`` (the working space in front of a seated
+    user, docs/contracts.md); NaN where the ray runs parallel to it or away from it.
+
+    Works for oblique views too, where both hands can lie on one side of the face in the image.
+    """
+    def lateral(pixels: np.ndarray) -> np.ndarray:
+        o, d = camera.rays(np.asarray(pixels, float).reshape(-1, 2))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (plane_y - o[:, 1]) / d[:, 1]
+            x = o[:, 0] + t * d[:, 0]
+        return np.where(np.isfinite(t) & (t > 0), x, np.nan)
+    return lateral
