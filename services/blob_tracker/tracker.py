@@ -13,7 +13,9 @@ prediction (0.4); a still hand under the other by what the other's ellipse leave
 a hand hidden for at most 5 frames by its constant-velocity prediction while that lies on the blob
 (0.15).  Every report says how it was found (``source``) and with whom it shares the blob
 (``merged_with``), so the triangulator can weigh or reject it.  Otherwise the label is reported
-missing (``None``): never invented.
+missing (``None``): never invented.  A blob cut by the image border to less than 60 % of the
+label's area (a hand leaving the view) is still followed but reported missing: its centroid is not
+the hand's; one mostly in view reports with confidence 0.5.
 
 Lost labels are re-acquired with priors from the calibration: the face near where the rest pose
 projects and about the size it should have; a hand should lie on its own side of the body, judged
@@ -253,15 +255,20 @@ class LabelTracker:
                     tr.vel = 0.5 * tr.vel + 0.5 * (new - tr.pos) if tr.missing == 0 and not tr.merged \
                         else 0.5 * (new - tr.pos) / (tr.missing + 1)
                 tr.pos = new
-                tr.area = cand.area if was_lost else 0.7 * tr.area + 0.3 * cand.area
-                tr.size = np.array(cand.bbox[2:], float)
+                typical = (0.3 * self.tracks[FACE].area if t != FACE else 0.5 * self.prior_area)
+                truncated = bool(cand.border) and cand.area < 0.6 * max(0.0 if was_lost else tr.area, typical)
+                if not truncated:     # a blob cut by the image border keeps the whole one's size
+                    tr.area = cand.area if was_lost else 0.7 * tr.area + 0.3 * cand.area
+                    tr.size = np.array(cand.bbox[2:], float)
                 tr.border = bool(cand.border)
                 tr.merged = False
                 tr.merged_frames = tr.hidden = 0
                 conf = (0.9 if not cand.border else 0.5) * (0.7 if was_lost else 1.0)
                 if gray is not None and conf >= 0.8 and (tr.template is None or tr.frames_tracked % 3 == 0):
                     tr.template = appearance.grab(gray, seg.labels, cand.index, seg.scale, cand.bbox, new)
-                out[tr.label] = report(new, cand.area, cand.bbox, cand.orientation_rad, conf, tr.track_id, [])
+                # mostly out of view: its centroid is not the part's; followed, but reported missing
+                out[tr.label] = None if truncated else report(new, cand.area, cand.bbox, cand.orientation_rad,
+                                                              conf, tr.track_id, [])
             tr.missing = 0
             tr.frames_tracked += 1
         for k, members in groups.items():
