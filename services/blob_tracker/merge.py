@@ -24,15 +24,17 @@ def resolve(tracks: list, members: list[int], seg: Segmentation, cand, gray) -> 
 
     Each member's appearance template is searched around its prediction (on the shared blob
     only); two hands matched at the same place are both left unplaced (the hands look alike: the
-    match says nothing about which is which; a hand in front of the face may overlap it).  A placed
-    member reports with confidence <= 0.5 (half its match score).  Without a match a dominant
-    member (1.8x the others' area: the face under a hand) takes the local centroid of the blob
-    around its prediction (confidence 0.4); a smaller one that was still takes the centroid of what the placed
-    members' ellipses leave of the blob, if that is at least 30 % of its area and near its
-    prediction (confidence 0.3: a hand lying still while the other passes over it); otherwise it is
-    hidden (behind the other hand): kept at its constant-velocity prediction, reported there
-    (confidence 0.15, source ``predicted``) while that lies on the shared blob for at most 5
-    frames, missing after that.
+    match says nothing about which is which; a hand in front of the face may overlap it).  A
+    placed member reports with confidence <= 0.5 (half its match score).  Without a match:
+
+    - the face, if dominant (1.8x the others' area: the face under a hand), takes the local
+      centroid of the blob around its prediction (confidence 0.4);
+    - a hand that was still takes the centroid of what the placed members' ellipses leave of the
+      blob, if that is at least 30 % of its area and near its prediction (confidence 0.3: a hand
+      lying still while the other passes over it);
+    - otherwise it is hidden (behind the other hand): kept at its constant-velocity prediction,
+      reported there (confidence 0.15, source ``predicted``) while that lies on the shared blob for
+      at most 5 frames, missing after that.
     """
     found = {}
     for t in members:
@@ -61,7 +63,7 @@ def resolve(tracks: list, members: list[int], seg: Segmentation, cand, gray) -> 
     for t in members:
         tr = tracks[t]
         partners = [tracks[j].label for j in members if j != t]
-        dominant = all(tr.area >= 1.8 * tracks[j].area for j in members if j != t)
+        dominant = t == FACE and all(tr.area >= 1.8 * tracks[j].area for j in members if j != t)
         pred = tr.predict()
         tr.merged = True
         tr.merged_frames += 1
