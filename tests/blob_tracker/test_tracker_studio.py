@@ -39,3 +39,11 @@ def test_accuracy_goals_on_the_studio(rig, scenario):
         assert s.accuracy >= 0.99, report
         assert s.median() <= 1.5, report
         assert s.longest_swap <= 3, report
+
+
+def test_bench_prints_accuracy_and_speed_beside_the_baseline(capsys, tmp_path):
+    from kagami.blob_tracker import bench
+    assert bench.main(["--scenario", "door", "--frames", "20", "--shots", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "baseline" in out and "ratio" in out and "door       left_hand" in out
+    assert list(tmp_path.glob("tracker_door_*.png"))
