@@ -29,10 +29,12 @@ class BackgroundModel:
         self.warmup = int(warmup)
         self.mean: np.ndarray | None = None
         self.frames = 0
+        self._cache: np.ndarray | None = None
 
     def reset(self) -> None:
         self.mean = None
         self.frames = 0
+        self._cache = None
 
     @property
     def ready(self) -> bool:
@@ -47,12 +49,19 @@ class BackgroundModel:
         if self.mean is None or self.mean.shape != bgr.shape:
             self.mean = bgr.astype(np.float32)
             self.frames = 0
+            self._cache = None
         if not self.ready:
             return np.full(bgr.shape[:2], 255, np.uint8)
-        mean8 = self.mean.astype(np.uint8) if self._gain_ok(bgr) else self._gained(bgr)
+        mean8 = self._mean8() if self._gain_ok(bgr) else self._gained(bgr)
         diff = cv2.absdiff(bgr, mean8)
         d = cv2.max(cv2.max(diff[..., 0], diff[..., 1]), diff[..., 2])
         return cv2.threshold(d, self.threshold, 255, cv2.THRESH_BINARY)[1]
+
+    def _mean8(self) -> np.ndarray:
+        """The mean as uint8, converted once per update."""
+        if self._cache is None:
+            self._cache = cv2.convertScaleAbs(self.mean)
+        return self._cache
 
     def _gain(self, bgr: np.ndarray) -> float:
         """Global brightness ratio image / model, from a sparse grid of pixels (robust median)."""
@@ -72,6 +81,7 @@ class BackgroundModel:
 
     def update(self, bgr: np.ndarray, frozen: np.ndarray | None = None) -> None:
         """Blend the image into the mean, except where ``frozen`` (uint8 mask) is non-zero."""
+        self._cache = None
         if self.mean is None or self.mean.shape != bgr.shape:
             self.mean = bgr.astype(np.float32)
             self.frames = 0

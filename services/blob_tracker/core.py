@@ -119,7 +119,7 @@ class CameraTracker:
         gated = self.skin.seeded and self.background.ready
         seg = self.segmenter.segment(image, keep=self.keep, gate=gated)
         t1 = time.perf_counter()
-        blobs = self.tracker.step(seg, gated=gated, gray=cv2.cvtColor(image, cv2.COLOR_BGR2GRAY))
+        blobs = self.tracker.step(seg, gated=gated, image=image)
         t2 = time.perf_counter()
         tracked = self._tracked_mask(seg)
         self.keep = cv2.dilate(tracked, _K5, iterations=2) if tracked is not None else None

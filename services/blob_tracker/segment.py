@@ -129,7 +129,11 @@ class Segmenter:
             gate: apply the motion gate (False at start-up, to find a still face).
         """
         small = self.small(image)
-        skin = self.skin.mask(small)
+        if self.skin.seeded:
+            prob = self.skin.probability(small)
+            skin = self.skin.threshold_mask(prob)
+        else:
+            prob, skin = None, self.skin.mask(small)
         fg = self.background.foreground(small)
         if gate and self.background.ready:
             allowed = fg if keep is None else cv2.bitwise_or(fg, keep)
@@ -147,16 +151,15 @@ class Segmenter:
         h, w = mask.shape
         for k in order:
             x, y, bw, bh = (int(v) for v in stats[k, :4])
-            roi_lab = labels[y:y + bh, x:x + bw]
-            comp = (roi_lab == k).astype(np.uint8)
-            n_px = float(comp.sum())
-            moving = float(np.count_nonzero(fg[y:y + bh, x:x + bw][comp > 0])) / n_px
-            prob = self.skin.probability(small[y:y + bh, x:x + bw]) if self.skin.seeded else None
-            skin_mean = float(prob[comp > 0].mean()) / 255.0 if prob is not None else 0.5
+            comp = cv2.compare(labels[y:y + bh, x:x + bw], int(k), cv2.CMP_EQ)       # 0/255
+            n_px = float(stats[k, cv2.CC_STAT_AREA])
+            moving = cv2.countNonZero(cv2.bitwise_and(fg[y:y + bh, x:x + bw], comp)) / n_px
+            skin_mean = (cv2.mean(prob[y:y + bh, x:x + bw], mask=comp)[0] / 255.0
+                         if prob is not None else 0.5)
             border = x == 0 or y == 0 or x + bw == w or y + bh == h
             res = self._refine(image, comp, x, y, unit) if self.refine and unit > 1.0 else None
             if res is None:
-                res = moments_blob(comp * 255, offset=(x * unit + shift, y * unit + shift), unit=unit)
+                res = moments_blob(comp, offset=(x * unit + shift, y * unit + shift), unit=unit)
                 fx, fy = int(x * unit), int(y * unit)
                 fbox = (fx, fy, int(bw * unit), int(bh * unit))
             else:
@@ -182,7 +185,7 @@ class Segmenter:
         full = cv2.morphologyEx(full, cv2.MORPH_CLOSE, _K5)
         full = cv2.bitwise_and(full, full, mask=up)
         res = moments_blob(full, offset=(x0, y0), unit=1.0)
-        if res is None or res[1] < 0.3 * comp.sum() * unit * unit:
+        if res is None or res[1] < 0.3 * cv2.countNonZero(comp) * unit * unit:
             return None
         bx, by, bw, bh = cv2.boundingRect(full)
         return res, (x0 + bx, y0 + by, bw, bh)

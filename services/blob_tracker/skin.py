@@ -189,7 +189,10 @@ class SkinModel:
         """
         if self._lut is None:
             return permissive_mask(cv2.cvtColor(bgr, cv2.COLOR_BGR2YCrCb))
-        prob = self.probability(bgr)
+        return self.threshold_mask(self.probability(bgr), blur)
+
+    def threshold_mask(self, prob: np.ndarray, blur: int = 3) -> np.ndarray:
+        """(H, W) uint8 0/255 mask from a :meth:`probability` image (box blur, then threshold)."""
         if blur > 1:
             prob = cv2.blur(prob, (blur, blur))
         return cv2.threshold(prob, int(self.threshold * 255), 255, cv2.THRESH_BINARY)[1]

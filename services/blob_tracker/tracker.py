@@ -28,6 +28,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 
+import cv2
 import numpy as np
 
 from . import appearance
@@ -215,17 +216,18 @@ class LabelTracker:
         return combos[int(np.argmin(total))]
 
     # --- the step -------------------------------------------------------------------------
-    def step(self, seg: Segmentation, gated: bool = True, gray: np.ndarray | None = None) -> dict:
+    def step(self, seg: Segmentation, gated: bool = True, image: np.ndarray | None = None) -> dict:
         """Assign this frame's candidates to the labels and update the tracks.
 
         Args:
             seg: the frame's segmentation (candidates in full-res pixels).
             gated: the motion gate is active (static candidates cannot start a hand track).
-            gray: (H, W) uint8 full-res grey frame, for the appearance templates (None: no templates).
+            image: (H, W, 3) uint8 full-res BGR frame, for the appearance templates (None: none).
         Returns:
             label -> report dict (centroid, area, bbox, orientation_rad, confidence, track_id,
             merged_with) or None when the label is not seen.
         """
+        gray = _LazyGray(image)
         choice = self._choose(seg, gated)
         self.assigned = [int(x) for x in choice]
         out = {}
@@ -264,13 +266,25 @@ class LabelTracker:
                 tr.merged = False
                 tr.merged_frames = tr.hidden = 0
                 conf = (0.9 if not cand.border else 0.5) * (0.7 if was_lost else 1.0)
-                if gray is not None and conf >= 0.8 and (tr.template is None or tr.frames_tracked % 3 == 0):
-                    tr.template = appearance.grab(gray, seg.labels, cand.index, seg.scale, cand.bbox, new)
+                if image is not None and conf >= 0.8 and (tr.template is None or tr.frames_tracked % 3 == 0):
+                    tr.template = appearance.grab(gray.get(), seg.labels, cand.index, seg.scale, cand.bbox, new)
                 # mostly out of view: its centroid is not the part's; followed, but reported missing
                 out[tr.label] = None if truncated else report(new, cand.area, cand.bbox, cand.orientation_rad,
                                                               conf, tr.track_id, [])
             tr.missing = 0
             tr.frames_tracked += 1
         for k, members in groups.items():
-            out.update(resolve(self.tracks, members, seg, seg.candidates[k], gray))
+            out.update(resolve(self.tracks, members, seg, seg.candidates[k], gray.get()))
         return out
+
+
+class _LazyGray:
+    """The grey version of a frame, converted on first use only (templates need it now and then)."""
+
+    def __init__(self, image: np.ndarray | None):
+        self.image, self.gray = image, None
+
+    def get(self) -> np.ndarray | None:
+        if self.gray is None and self.image is not None:
+            self.gray = cv2.cvtColor(self.image, cv2.COLOR_BGR2GRAY)
+        return self.gray
