@@ -155,3 +155,20 @@ def test_markers_found_with_ids_and_corners():
 def test_check_frame_says_what_is_wrong(image, what):
     with pytest.raises(FrameError, match=what):
         check_frame(image, scene_camera())
+
+
+def test_a_slow_change_of_light_keeps_every_label():
+    sc = MiniScene(n=90)
+    ct = CameraTracker(scene_camera())
+    errs = {lab: [] for lab in LABELS}
+    for i in range(90):
+        img, truth = sc.frame(i)
+        gain = 1.0 - 0.3 * i / 89                      # 30 % darker by the end (3 s)
+        out = ct.step(cv2.convertScaleAbs(img, alpha=gain))
+        for lab in LABELS:
+            rep = out["blobs"][lab]
+            if i >= 8:
+                assert rep is not None, (i, lab)
+                errs[lab].append(np.hypot(rep["centroid"][0] - truth[lab][0], rep["centroid"][1] - truth[lab][1]))
+    assert all(np.median(e) < 1.0 and max(e) < 4.0 for e in errs.values()), {k: max(v) for k, v in errs.items()}
+    assert ct.skin.n_updates >= 4                      # the model was refreshed on the way
