@@ -120,6 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rounds", type=int, default=3, help="alternating rounds per cell (median reported)")
     p.add_argument("--quick", action="store_true", help="fewer messages (a smoke run)")
     p.add_argument("--transports", default="ipc,tcp")
+    p.add_argument("--plot", metavar="PNG", help="also draw the latencies as a bar chart")
     args = p.parse_args(argv)
     counts = {"small": (300, 5000), "image": (100, 300)} if not args.quick else {"small": (100, 500), "image": (20, 40)}
     interval = {"small": 0.002, "image": 0.010}
@@ -160,4 +161,38 @@ def main(argv: list[str] | None = None) -> int:
               f"{kg['p50'] / raw['p50']:>9.2f} {kg['p99'] / raw['p99']:>9.2f} {kg['rate']:>13.0f} {raw['rate']:>11.0f} "
               f"{raw['rate'] / kg['rate']:>6.2f}")
     print("\nratio p50/p99: kagami latency / raw pyzmq latency (goal <= 1.3); ratio (throughput): raw / kagami.")
+    if args.plot:
+        print(f"latency chart: {plot_latency(rows, args.plot)}")
     return 0
+
+
+def plot_latency(rows: list, path: str) -> str:
+    """Bars of p50 (solid) and p99 (outline) one-hop latency, kagami beside raw, per cell (PNG)."""
+    import cv2
+
+    w, h, margin = 900, 420, 60
+    img = np.full((h, w, 3), 255, np.uint8)
+    top = max(max(med[m]["p99"] for m in med) for _, _, med in rows) * 1.1
+    scale = (h - 2 * margin) / top
+    group = (w - 2 * margin) / len(rows)
+    colours = {"kagami": (180, 90, 30), "raw": (60, 160, 60)}
+    for g, (transport, size, med) in enumerate(rows):
+        x0 = int(margin + g * group + group * 0.15)
+        bar = int(group * 0.3)
+        for k, mode in enumerate(("kagami", "raw")):
+            x = x0 + k * (bar + 6)
+            y50 = int(h - margin - med[mode]["p50"] * scale)
+            y99 = int(h - margin - med[mode]["p99"] * scale)
+            cv2.rectangle(img, (x, y50), (x + bar, h - margin), colours[mode], -1)
+            cv2.rectangle(img, (x, y99), (x + bar, h - margin), colours[mode], 1)
+            cv2.putText(img, f"{med[mode]['p50']:.0f}", (x, y50 - 4), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (0, 0, 0), 1)
+        label = f"{transport} {'200 B' if size == 'small' else 'image'}"
+        cv2.putText(img, label, (x0, h - margin + 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
+    cv2.line(img, (margin, h - margin), (w - margin, h - margin), (0, 0, 0), 1)
+    cv2.putText(img, "one-hop latency, us: p50 (filled), p99 (outline); blue kagami, green raw pyzmq",
+                (margin, 30), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1)
+    from pathlib import Path
+
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), img)
+    return str(path)
