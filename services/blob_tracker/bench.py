@@ -60,15 +60,16 @@ def _options(pairs: list[str]) -> dict:
     return out
 
 
-def marker_ms(images: list[np.ndarray]) -> float:
-    """Median ms of one ArUco detection on each image."""
-    det = MarkerDetector()
-    times = []
-    for img in images:
+def marker_ms(images: list[np.ndarray]) -> tuple[float, float]:
+    """Mean ms per frame of the rationed ArUco search (as the tracker runs it) and of a full-frame
+    search on every frame, over consecutive ``images``."""
+    out = []
+    for det in (MarkerDetector(), MarkerDetector(idle_every=1, full_every=1)):
         t0 = time.perf_counter()
-        det.detect(img)
-        times.append((time.perf_counter() - t0) * 1e3)
-    return float(np.median(times)) if times else float("nan")
+        for img in images:
+            det.detect(img)
+        out.append((time.perf_counter() - t0) * 1e3 / max(1, len(images)))
+    return out[0], out[1]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -109,13 +110,15 @@ def main(argv: list[str] | None = None) -> int:
         stages = ", ".join(f"{k} {v:.2f}" for k, v in res.stage_ms.items())
         print(f"{scen:<10} {n} frames in {wall:.1f} s; tracker {tm:.2f} ms/frame ({stages}), "
               f"baseline {bm:.2f} ms/frame, ratio {tm / bm:.2f}", file=out)
-        mk.append(marker_ms([studio.frame(i).images[rig.names[0]] for i in range(0, n, max(1, n // 10))]))
+        mk.append(marker_ms([studio.frame(i).images[rig.names[0]] for i in range(min(n, 60))]))
         if args.shots:
             _write_shots(Path(args.shots), scen, res)
     tm, bm = float(np.median(all_t)), float(np.median(all_b))
+    mk = np.array(mk)
     print(f"overall: tracker {tm:.2f} ms per 640x480 frame, bare OpenCV baseline {bm:.2f} ms, "
-          f"ratio {tm / bm:.2f} (goal <= {GOALS['speed_ratio']:.0f}); ArUco markers "
-          f"{np.nanmedian(mk):.2f} ms per frame more when enabled", file=out)
+          f"ratio {tm / bm:.2f} (goal <= {GOALS['speed_ratio']:.0f}); ArUco markers (markers: true) "
+          f"{mk[:, 0].mean():.2f} ms per frame more (a full-frame search every frame: "
+          f"{mk[:, 1].mean():.2f} ms)", file=out)
     if tm / bm > GOALS["speed_ratio"]:
         failed.append("speed")
     print("goals met" if not failed else f"goals missed: {', '.join(failed)}", file=out)
