@@ -4,12 +4,15 @@
 background (frozen inside tracked blobs) -> seed / refresh the skin model from the face and the
 tracked blobs.  :func:`check_frame` is the gate every frame passes first.
 
-Start-up with ``skin_model: auto``: the permissive Cr-Cb rule finds candidates without the motion
-gate; once the face track has held for ``seed_after`` frames, the Cr-Cb ratio histogram is seeded
-from the face blob's pixels and the learned model takes over.  Then every ``refresh_every`` frames
-the histograms blend in pixels of the confidently tracked blobs (rate ``refresh_rate``).  With
-``share_skin`` (one process serving several cameras) a camera still learning adopts the first model
-another camera has learned (:func:`share_skin`): an oblique view may see skin-coloured clutter
+Start-up with ``skin_model: auto`` (:mod:`.seeding`): on the first frame (and every 30 frames
+until it works) a *tentative* hue-saturation model is seeded from the skin-like colour that
+dominates where the calibration puts a seated user's face; the motion gate stays off until the
+model is seeded and the background has settled.  Once the face track has held for ``seed_after``
+frames, the model is seeded afresh (*final*) from the dominant colour inside the face blob.  Then
+every ``refresh_every`` frames the histograms blend in pixels of the confidently tracked blobs
+(rate ``refresh_rate``), following slow changes of light.  With ``share_skin`` (one process serving
+several cameras) a camera still learning adopts the first final model of another camera
+(:func:`share_skin`) and re-acquires its labels: an oblique view may see skin-coloured clutter
 where its face should be before it sees the face.
 """
 from __future__ import annotations
