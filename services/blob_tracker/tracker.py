@@ -177,7 +177,7 @@ class LabelTracker:
             dy = np.maximum(0, np.maximum(boxes[:, 1] - pred[1], pred[1] - boxes[:, 1] - boxes[:, 3]))
             db2 = (dx**2 + dy**2) / sig**2
             shared[t, 1:] = np.where(db2 < 30, db2 + 2.5 + 0.5 * tr.hidden, INF)
-            if t != FACE and (tr.hidden or tr.missing):
+            if t != FACE and (tr.merged or tr.missing):
                 # unsure where it is: a blob where a hand may plausibly be can take it again
                 acq = self._acquire_cost(t, c, a, moving, elong, border, gated)
                 single[t, 1:] = np.minimum(single[t, 1:], acq + 1.0)
