@@ -78,17 +78,21 @@ class EffectorsCore:
         smoothing: None or {min_cutoff, beta, d_cutoff, max_gap_s} for a One Euro filter.
         motion_gate: None or {max_accel_m_s2, slack_m, relock_frames, max_gap_s} for a
             :class:`~kagami.triangulator.smoothing.MotionGate` (points that jump are missing).
+        min_blob_confidence: blobs below this are not used (the tracker reports a hidden hand's
+            constant-velocity prediction at 0.15: a guess, not a measurement).
     """
 
     def __init__(self, rig: CameraRig, max_reprojection_px: float = 3.0,
                  panel: PanelModel | None = None, panel_method: str = "triangulate",
-                 smoothing: Mapping | None = None, motion_gate: Mapping | None = None):
+                 smoothing: Mapping | None = None, motion_gate: Mapping | None = None,
+                 min_blob_confidence: float = 0.2):
         self.rig = rig
         self.names = rig.names
         self.triangulator = Triangulator(list(rig), max_reprojection_px=max_reprojection_px)
         self.panel = PanelEstimator(list(rig), panel, panel_method, max_reprojection_px) if panel else None
         self.filter = OneEuroFilter(len(PARTS), **dict(smoothing)) if smoothing is not None else None
         self.gate = MotionGate(len(PARTS), **dict(motion_gate)) if motion_gate is not None else None
+        self.min_conf = float(min_blob_confidence)
         self.rejected_views = 0
         self._last = np.full((len(PARTS), 3), np.nan)   # last published positions
         self._last_t: int | None = None
@@ -102,6 +106,7 @@ class EffectorsCore:
         for v, name in enumerate(self.names):
             if name in blobs:
                 px[:, v], conf[:, v] = blobs[name]
+        px[conf < self.min_conf] = np.nan
         prior = None
         if stamp_ns is not None and self._last_t is not None and 0 < (stamp_ns - self._last_t) * 1e-9 <= PRIOR_MAX_AGE_S:
             prior = self._last

@@ -31,6 +31,7 @@ OPTIONS = {
     "deadline_ms": 40.0,          # a group waits this long after its first view for the others
     "stamp_tolerance_ms": 15.0,   # join=stamp: widest stamp difference within a group
     "max_reprojection_px": 3.0,   # a view further off than this is rejected (see below)
+    "min_blob_confidence": 0.2,   # blobs below are not used (0.15 = the tracker's prediction of a hidden hand)
     "smoothing": None,            # None | {min_cutoff: Hz, beta: Hz per m/s, d_cutoff: Hz, max_gap_s}
     "motion_gate": {},            # None | {max_accel_m_s2, slack_m, relock_frames, max_gap_s}: jumps -> missing
     "panel": "panel.yaml",        # the marker panel (relative to config/), or None for no panel
@@ -74,7 +75,7 @@ def build(options: dict, rig: CameraRig | None) -> tuple[EffectorsCore, ViewJoin
     try:
         core = EffectorsCore(rig, max_reprojection_px=float(options["max_reprojection_px"]),
                              panel=panel, panel_method=options["panel_method"], smoothing=smoothing,
-                             motion_gate=gate)
+                             motion_gate=gate, min_blob_confidence=float(options["min_blob_confidence"]))
         joiner = ViewJoiner(join=options["join"], deadline_ms=float(options["deadline_ms"]),
                             stamp_tolerance_ms=float(options["stamp_tolerance_ms"]),
                             cameras=rig.names, kinds=("blobs",))

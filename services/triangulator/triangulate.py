@@ -157,13 +157,16 @@ class Triangulator:
         err = np.sqrt((((proj - norm) * self.focal) ** 2).sum(axis=-1))
         return np.where(front | np.isnan(err), err, np.inf)
 
-    def _solve_used(self, dirs: np.ndarray, used: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Points from the used rays, then (refine) re-weighted by (f / depth)^2; and the weights."""
-        w = used.astype(np.float64)
+    def _solve_used(self, dirs: np.ndarray, used: np.ndarray,
+                    conf: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Points from the used rays (weighted by ``conf`` when given), then (refine) re-weighted by
+        (f / depth)^2; and the weights."""
+        w = used.astype(np.float64) if conf is None else used * conf
         points = closest_point(self.centers, dirs, w)
         if self.refine:
             depth = self.camera_coords(np.where(np.isfinite(points), points, 0.0))[..., 2]
-            w = np.where(used & (depth > 1e-6), self._f2 / np.maximum(depth, 1e-6) ** 2, 0.0)
+            w = np.where(used & (depth > 1e-6), self._f2 / np.maximum(depth, 1e-6) ** 2, 0.0) \
+                * (1.0 if conf is None else conf)
             refined = closest_point(self.centers, dirs, w)
             points = np.where(np.isfinite(refined), refined, points)
         return points, w
@@ -222,6 +225,8 @@ class Triangulator:
         Args:
             pixels: (M, V, 2) distorted pixel observations; NaN rows = not seen by that view.
             confidence: (M, V) 0..1 confidence of each observation (e.g. the blob's); default 1.
+                It weights the rays (a template-placed hand counts less than a clean blob) and
+                scales the points' confidence.
             reject: run the rejection loop (False: use every view that saw the point).
             prior: (M, 3) where each point was last seen (NaN: unknown), to break ties between
                 equally large sets of agreeing views (three views or more only).
@@ -236,7 +241,10 @@ class Triangulator:
         dirs = self.directions(np.where(seen[..., None], norm, 0.0))
         used = seen.copy()
         thr = self.max_reprojection_px
-        points, w = self._solve_used(dirs, used)
+        cw = None
+        if confidence is not None:
+            cw = np.clip(np.nan_to_num(np.asarray(confidence, dtype=np.float64)), 0.05, 1.0)
+        points, w = self._solve_used(dirs, used, cw)
         finite = np.isfinite(points).all(axis=1)
         res = self.reprojection(np.where(finite[:, None], points, 0.0), norm)
         if reject and self.n_views >= 3:
@@ -245,7 +253,7 @@ class Triangulator:
             if len(rows):  # several views, some disagree: start from the largest agreeing set
                 used[rows] = self._consensus(dirs[rows], norm[rows], used[rows],
                                              None if prior is None else np.asarray(prior, float)[rows])
-                p_sub, w[rows] = self._solve_used(dirs[rows], used[rows])
+                p_sub, w[rows] = self._solve_used(dirs[rows], used[rows], None if cw is None else cw[rows])
                 points[rows] = p_sub
                 ok = np.isfinite(p_sub).all(axis=1)
                 res[rows] = self.reprojection(np.where(ok[:, None], p_sub, 0.0), norm[rows])
@@ -262,7 +270,7 @@ class Triangulator:
                 pick = self._leave_one_out(dirs[rows], norm[rows], used[rows], w[rows])
                 used[rows, pick] = False
             sub = np.flatnonzero(bad)
-            p_sub, w[sub] = self._solve_used(dirs[sub], used[sub])
+            p_sub, w[sub] = self._solve_used(dirs[sub], used[sub], None if cw is None else cw[sub])
             points[sub] = p_sub
             ok = np.isfinite(p_sub).all(axis=1)
             res[sub] = self.reprojection(np.where(ok[:, None], p_sub, 0.0), norm[sub])

@@ -132,3 +132,13 @@ def test_bad_options_are_refused(rig2):
         run([], None)
     with pytest.raises(ConfigError, match="join"):
         run([], rig2, join="nearest")
+
+
+def test_predicted_blobs_are_not_triangulated(rig2):
+    """The tracker reports a hidden hand's prediction at confidence 0.15: not a measurement."""
+    cams = list(rig2)
+    guessed = blobs_msg(cams[1], 0)
+    guessed.body["blobs"]["left_hand"]["confidence"] = 0.15
+    node = run([blobs_msg(cams[0], 0), guessed], rig2)
+    pts = node.on("effectors")[0].body["points"]
+    assert pts["left_hand"] is None and pts["face"] is not None
