@@ -76,7 +76,7 @@ def locate(gray: np.ndarray, tpl: Template, around: np.ndarray, radius: float,
         return None
     win = gray[y0c:y1c, x0c:x1c].astype(np.float32)
     res = cv2.matchTemplate(win, tpl.patch, cv2.TM_CCOEFF_NORMED, mask=tpl.mask)
-    res = np.nan_to_num(res, nan=-1.0, posinf=-1.0, neginf=-1.0)
+    res[~np.isfinite(res)] = -1.0
     # prefer matches near the prediction: -0.1 at radius / 2, -0.4 at the radius
     ys, xs = np.mgrid[0:res.shape[0], 0:res.shape[1]]
     cx, cy = around[0] - tpl.offset[0] - x0c, around[1] - tpl.offset[1] - y0c

@@ -92,6 +92,7 @@ class LabelTracker:
         self.w, self.h = int(image_size[0]), int(image_size[1])
         self.side = float(side)
         self.lateral = lateral
+        self._lat = None
         if prior is None:
             prior = (np.array([self.w / 2, self.h / 3]), 0.02 * self.w * self.h)
         self.prior_uv, self.prior_area = np.asarray(prior[0], float), float(prior[1])
@@ -107,6 +108,12 @@ class LabelTracker:
         self.assigned = [-1, -1, -1]
 
     # --- costs ----------------------------------------------------------------------------
+    def _lateral_of(self, c: np.ndarray) -> np.ndarray:
+        """:attr:`lateral` of this frame's candidate centroids, computed once per frame."""
+        if self._lat is None or self._lat[0] is not c:
+            self._lat = (c, self.lateral(c))
+        return self._lat[1]
+
     def _acquire_cost(self, t: int, c: np.ndarray, a: np.ndarray, moving: np.ndarray,
                       elong: np.ndarray, border: np.ndarray, gated: bool) -> np.ndarray:
         """(K,) cost of (re)starting track t on each candidate, from priors only."""
@@ -120,7 +127,7 @@ class LabelTracker:
             return cost + 2.0 * border
         want = 1.0 if t == LEFT else -1.0
         if self.lateral is not None:      # metres to the person's own left of the body's midline x = 0
-            s = np.nan_to_num(want * self.lateral(c), nan=0.0) / 0.1
+            s = np.nan_to_num(want * self._lateral_of(c), nan=0.0) / 0.1
         else:                             # image columns, by the camera's side sign
             ref_u = face.pos[0] if face_ok else self.prior_uv[0]
             s = self.side * want * (c[:, 0] - ref_u) / 40.0
