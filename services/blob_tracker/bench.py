@@ -38,6 +38,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--cameras", default="studio", help="rig: studio, studio4 or a cameras.yaml (default %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="studio seed (default %(default)s)")
     p.add_argument("--shots", metavar="DIR", help="write a few annotated frames per scenario (tracker_*.png)")
+    p.add_argument("--check", action="store_true", help="exit with 1 when a goal is missed")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="tracker option override, e.g. --set scale=1.0 (repeatable)")
     return p
@@ -122,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     if tm / bm > GOALS["speed_ratio"]:
         failed.append("speed")
     print("goals met" if not failed else f"goals missed: {', '.join(failed)}", file=out)
-    return 0
+    return 1 if failed and args.check else 0
 
 
 def _write_shots(folder: Path, scen: str, res) -> None:
