@@ -67,18 +67,20 @@ def resolve(tracks: list, members: list[int], seg: Segmentation, cand, gray) -> 
         pred = tr.predict()
         tr.merged = True
         tr.merged_frames += 1
-        tr.hidden = 0
         if found[t] is not None:
             est, conf, source = found[t][0], 0.5 * found[t][1], "template"
             tr.vel = 0.7 * tr.vel + 0.3 * (est - tr.pos)
+            tr.hidden = 0
         elif dominant:
             est, conf, source = _mean_shift(seg, cand.index, pred, tr.size), 0.4, "local"
             tr.vel = 0.7 * tr.vel
+            tr.hidden = 0
         elif placed and float(np.linalg.norm(tr.vel)) < 3.0 and (rest := _remainder(
                 seg, cand.index, [tracks[j] for j in placed], 0.3 * tr.area)) is not None \
                 and np.linalg.norm(rest - pred) < 0.6 * float(max(tr.size)):
             est, conf, source = rest, 0.3, "remainder"   # what the placed members leave
-            tr.vel = 0.7 * tr.vel + 0.3 * (est - tr.pos)
+            tr.vel = 0.5 * tr.vel                         # a still hand stays still
+            tr.hidden = 0
         else:
             tr.pos = tr.pos + tr.vel
             tr.vel = 0.9 * tr.vel

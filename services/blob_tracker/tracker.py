@@ -185,9 +185,11 @@ class LabelTracker:
             db2 = (dx**2 + dy**2) / sig**2
             shared[t, 1:] = np.where(db2 < 30, db2 + 2.5 + 0.5 * tr.hidden, INF)
             if t != FACE and (tr.merged or tr.missing):
-                # unsure where it is: a blob where a hand may plausibly be can take it again
+                # unsure where it is: a blob where a hand may plausibly be can take it again (a
+                # placed member of a merge only if that beats a poor continuation clearly)
                 acq = self._acquire_cost(t, c, a, moving, elong, border, gated)
-                single[t, 1:] = np.minimum(single[t, 1:], acq + 1.0)
+                extra = 1.0 if (tr.hidden or tr.missing) else 4.0
+                single[t, 1:] = np.minimum(single[t, 1:], acq + extra)
             single[t, 0] = shared[t, 0] = 1.0 if self._leaving(tr, pred) else 9.0
             areas[t] = tr.area
         # a blob a merged, hidden or just missed track could take, that nobody takes: a merge split
