@@ -12,6 +12,7 @@ from . import appearance
 from .segment import Segmentation
 
 FACE = 0
+HIDDEN_FRAMES = 8           # a hidden hand is reported at its prediction this many frames at most
 
 
 def resolve(tracks: list, members: list[int], seg: Segmentation, cand, gray) -> dict:
@@ -34,7 +35,7 @@ def resolve(tracks: list, members: list[int], seg: Segmentation, cand, gray) -> 
       lying still while the other passes over it);
     - otherwise it is hidden (behind the other hand): kept at its constant-velocity prediction,
       reported there (confidence 0.15, source ``predicted``) while that lies on the shared blob for
-      at most 5 frames, missing after that.
+      at most ``HIDDEN_FRAMES`` frames, missing after that.
     """
     found = {}
     for t in members:
@@ -83,9 +84,9 @@ def resolve(tracks: list, members: list[int], seg: Segmentation, cand, gray) -> 
             tr.hidden = 0
         else:
             tr.pos = tr.pos + tr.vel
-            tr.vel = 0.9 * tr.vel
+            tr.vel = 0.98 * tr.vel          # constant velocity through a short occlusion
             tr.hidden += 1
-            if tr.hidden > 5 or _label_at(seg, tr.pos) != cand.index:
+            if tr.hidden > HIDDEN_FRAMES or _label_at(seg, tr.pos) != cand.index:
                 out[tr.label] = None
                 continue
             est, conf, source = tr.pos, 0.15, "predicted"   # briefly hidden, still on the blob

@@ -10,8 +10,8 @@ What a merge reports (chosen to keep the triangulation honest): each merged labe
 appearance template (masked normalised cross-correlation near its prediction, on the shared blob;
 confidence <= 0.5); the face under a hand, unmatched, by the local centroid of the blob around its
 prediction (0.4); a still hand under the other by what the other's ellipse leaves of the blob (0.3);
-a hand hidden for at most 5 frames by its constant-velocity prediction while that lies on the blob
-(0.15).  Every report says how it was found (``source``) and with whom it shares the blob
+a hand hidden for at most 8 frames by its constant-velocity prediction while that lies on the
+blob (0.15).  Every report says how it was found (``source``) and with whom it shares the blob
 (``merged_with``), so the triangulator can weigh or reject it.  Otherwise the label is reported
 missing (``None``): never invented.  A blob cut by the image border to less than 60 % of the
 label's area (a hand leaving the view) is still followed but reported missing: its centroid is not
@@ -115,8 +115,9 @@ class LabelTracker:
         return self._lat[1]
 
     def _acquire_cost(self, t: int, c: np.ndarray, a: np.ndarray, moving: np.ndarray,
-                      elong: np.ndarray, border: np.ndarray, gated: bool) -> np.ndarray:
-        """(K,) cost of (re)starting track t on each candidate, from priors only."""
+                      elong: np.ndarray, border: np.ndarray, gated: bool, side: bool = True) -> np.ndarray:
+        """(K,) cost of (re)starting track t on each candidate, from priors only (``side``: use
+        the side-of-the-body prior; not for a hand that vanished into a merge: hands cross)."""
         face = self.tracks[FACE]
         face_ok = not face.lost(self.lost_after)
         if t == FACE:
@@ -132,6 +133,8 @@ class LabelTracker:
             ref_u = face.pos[0] if face_ok else self.prior_uv[0]
             s = self.side * want * (c[:, 0] - ref_u) / 40.0
         cost = np.where(s > 0, 0.0, 3.0 + np.minimum(-s, 5.0))   # > 0: on the label's own side
+        if not side:
+            cost = np.zeros(len(c))
         ref_area = (face.area if face_ok else self.prior_area) * 0.35
         cost = cost + (np.log(a / ref_area) / 0.9) ** 2
         if gated:
@@ -174,7 +177,7 @@ class LabelTracker:
                 continue
             pred = tr.predict()
             sig = (self.sigma_px + 0.5 * float(np.linalg.norm(tr.vel)) + 6.0 * tr.missing
-                   + 6.0 * tr.hidden)
+                   + 3.0 * tr.hidden)
             d2 = np.sum((c - pred) ** 2, axis=1) / sig**2
             area_cost = (np.log(a / tr.area) / 0.45) ** 2
             area_cost = np.where((border > 0) | tr.border, 0.2 * area_cost, area_cost)   # partly out of view
@@ -183,11 +186,11 @@ class LabelTracker:
             dx = np.maximum(0, np.maximum(boxes[:, 0] - pred[0], pred[0] - boxes[:, 0] - boxes[:, 2]))
             dy = np.maximum(0, np.maximum(boxes[:, 1] - pred[1], pred[1] - boxes[:, 1] - boxes[:, 3]))
             db2 = (dx**2 + dy**2) / sig**2
-            shared[t, 1:] = np.where(db2 < 30, db2 + 2.5 + 0.5 * tr.hidden, INF)
+            shared[t, 1:] = np.where(db2 < 30, db2 + 2.5, INF)
             if t != FACE and (tr.merged or tr.missing):
                 # unsure where it is: a blob where a hand may plausibly be can take it again (a
                 # placed member of a merge only if that beats a poor continuation clearly)
-                acq = self._acquire_cost(t, c, a, moving, elong, border, gated)
+                acq = self._acquire_cost(t, c, a, moving, elong, border, gated, side=not tr.merged)
                 extra = 1.0 if (tr.hidden or tr.missing) else 4.0
                 single[t, 1:] = np.minimum(single[t, 1:], acq + extra)
             single[t, 0] = shared[t, 0] = 1.0 if self._leaving(tr, pred) else 9.0
