@@ -27,6 +27,16 @@ def test_up_runs_the_synthetic_studio_through_every_stage(kagami):
     assert code == 0, out
     assert "120 messages checked, 0 invalid, 0 malformed" in out
 
+    # what comes out of the bus is where the performer is (the goals are measured by the benches;
+    # these bounds only catch a pipeline that has come apart)
+    code, out = run_kagami("accuracy", "--duration", "10", "--json", timeout=40)
+    assert code == 0, out
+    acc = json.loads(out.strip().splitlines()[-1])
+    for point, row in acc["points"].items():
+        assert row["n"] > 50 and row["present"] > 0.8 and row["rms_cm"] < 3.0, (point, row)
+    for joint in ("left_elbow", "right_elbow"):
+        assert acc["joints"][joint]["median_cm"] < 8.0, (joint, acc["joints"][joint])
+
     # every stage is up, beating, and has seen no malformed input
     code, out = run_kagami("status", "--json", "--wait", "3", timeout=30)
     status = {row["service"]: row for row in json.loads(out)}

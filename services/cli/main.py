@@ -4,6 +4,7 @@
     kagami up --source video:DIR   ... replaying a video folder in place of the cameras
     kagami tap frames/cam0 --hz    look at a stream
     kagami status | graph          every service's health | the graph and its endpoints
+    kagami accuracy                the live pipeline's error against the studio's truth
     kagami bench bus|studio|tracker|triangulator|pose
     kagami calibrate cameras|skin  kagami studio export
 """
@@ -146,9 +147,10 @@ def build_parser() -> argparse.ArgumentParser:
     rs.add_argument("rest", nargs=argparse.REMAINDER)
     rs.set_defaults(func=lambda a: __import__("kagami.runtime.service_main", fromlist=["main"]).main(a.rest))
 
-    from . import inspect as inspect_cmds
+    from . import accuracy, inspect as inspect_cmds
 
     inspect_cmds.add_parsers(sub)
+    accuracy.add_parser(sub)
 
     for verb, names in TOOLS.items():
         tp = sub.add_parser(verb, help=f"{verb}: {' | '.join(names)}", add_help=False)
