@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import logging
 
 import cv2
 import numpy as np
@@ -36,6 +37,8 @@ from .merge import report
 from .merge import resolve
 from .segment import Segmentation
 from .views import face_prior, lateral_fn, side_sign  # noqa: F401  (re-exported)
+
+log = logging.getLogger(__name__)
 
 LABELS = ("face", "left_hand", "right_hand")
 FACE, LEFT, RIGHT = 0, 1, 2
@@ -82,13 +85,15 @@ class LabelTracker:
         image_size: (w, h) of the camera, pixels.
         side: :func:`side_sign` of the camera (used when ``lateral`` is None).
         lateral: :func:`lateral_fn` of the camera, the side test of a hand candidate.
+        crossed_limit: frames both hands may sit clearly on the wrong sides before the labels are
+            swapped back (2.5 s at 30 fps: longer than a crossing of the arms lasts).
         prior: :func:`face_prior` of the camera (or None: the upper middle of the image).
         lost_after: a label missing this many frames is re-acquired with priors only.
         sigma_px: base prediction uncertainty, pixels.
     """
 
     def __init__(self, image_size, side: float = 1.0, prior=None, lost_after: int = 8,
-                 sigma_px: float = 10.0, lateral=None):
+                 sigma_px: float = 10.0, lateral=None, crossed_limit: int = 75):
         self.w, self.h = int(image_size[0]), int(image_size[1])
         self.side = float(side)
         self.lateral = lateral
@@ -100,6 +105,8 @@ class LabelTracker:
         self.sigma_px = float(sigma_px)
         self.tracks = [Track(lab) for lab in LABELS]
         self._next_id = 0
+        self._crossed = 0
+        self.crossed_limit = int(crossed_limit)
         self.assigned: list[int] = [-1, -1, -1]   # candidate index per track this frame
 
     def reset(self) -> None:
@@ -287,7 +294,35 @@ class LabelTracker:
             tr.frames_tracked += 1
         for k, members in groups.items():
             out.update(resolve(self.tracks, members, seg, seg.candidates[k], gray.get()))
+        if self._crossed_too_long():
+            left, right = self.tracks[LEFT], self.tracks[RIGHT]
+            left.label, right.label = "right_hand", "left_hand"
+            self.tracks[LEFT], self.tracks[RIGHT] = right, left
+            out["left_hand"], out["right_hand"] = out["right_hand"], out["left_hand"]
+            log.info("hands held crossed for %d frames: labels corrected by the side of the body",
+                     self.crossed_limit)
         return out
+
+    def _crossed_too_long(self) -> bool:
+        """Both hands tracked, each clearly (> 8 cm) on the other's side of the body, for more than
+        ``crossed_limit`` frames without either coming back to its own side: a swap that tracking
+        could not see (hands cross for moments, not for seconds)."""
+        left, right = self.tracks[LEFT], self.tracks[RIGHT]
+        if (self.lateral is None or left.pos is None or right.pos is None
+                or left.lost(self.lost_after) or right.lost(self.lost_after)):
+            self._crossed = 0
+            return False
+        lat = self.lateral(np.array([left.pos, right.pos]))
+        if not np.isfinite(lat).all():
+            return False
+        if lat[0] < -0.08 and lat[1] > 0.08:
+            self._crossed += 1
+        elif lat[0] > 0.0 or lat[1] < 0.0:        # either hand back on its own side
+            self._crossed = 0
+        if self._crossed > self.crossed_limit:
+            self._crossed = 0
+            return True
+        return False
 
 
 class _LazyGray:
