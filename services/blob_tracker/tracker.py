@@ -106,6 +106,7 @@ class LabelTracker:
         self.tracks = [Track(lab) for lab in LABELS]
         self._next_id = 0
         self._crossed = 0
+        self._frame = 0
         self.crossed_limit = int(crossed_limit)
         self.assigned: list[int] = [-1, -1, -1]   # candidate index per track this frame
 
@@ -307,6 +308,9 @@ class LabelTracker:
         """Both hands tracked, each clearly (> 8 cm) on the other's side of the body, for more than
         ``crossed_limit`` frames without either coming back to its own side: a swap that tracking
         could not see (hands cross for moments, not for seconds)."""
+        self._frame += 1
+        if self._frame % 5:               # looked at every 5th frame: it is a slow safety net
+            return False
         left, right = self.tracks[LEFT], self.tracks[RIGHT]
         if (self.lateral is None or left.pos is None or right.pos is None
                 or left.lost(self.lost_after) or right.lost(self.lost_after)):
@@ -316,7 +320,7 @@ class LabelTracker:
         if not np.isfinite(lat).all():
             return False
         if lat[0] < -0.08 and lat[1] > 0.08:
-            self._crossed += 1
+            self._crossed += 5
         elif lat[0] > 0.0 or lat[1] < 0.0:        # either hand back on its own side
             self._crossed = 0
         if self._crossed > self.crossed_limit:
