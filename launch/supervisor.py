@@ -23,7 +23,6 @@ from pathlib import Path
 from kagami.runtime.bus import Subscriber
 from kagami.runtime.config import Graph, Instance
 from kagami.runtime.context import resolve_options
-from kagami.runtime.errors import MessageError
 from kagami.runtime.messages import decode
 from kagami.runtime.service_main import load_service_module, resolve_rig
 
@@ -38,11 +37,15 @@ TERM_GRACE_S = 3.0
 FATAL_EXIT = 2
 
 
+try:  # loaded here, once: nothing may dlopen in the child between fork and exec
+    _LIBC = ctypes.CDLL("libc.so.6", use_errno=True)
+except OSError:
+    _LIBC = None
+
+
 def _die_with_parent() -> None:  # runs in the child between fork and exec
-    try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-    except OSError:
-        pass
+    if _LIBC is not None:
+        _LIBC.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG: the kernel stops us if `up` dies
 
 
 @dataclasses.dataclass
@@ -175,9 +178,9 @@ class Supervisor:
                 log.warning("%s did not stop in %.0f s; killing it", c.name, TERM_GRACE_S)
                 try:
                     os.killpg(c.proc.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
-                c.proc.wait(timeout=2)
+                    c.proc.wait(timeout=2)
+                except (ProcessLookupError, subprocess.TimeoutExpired):
+                    log.error("%s (pid %d) could not be killed", c.name, c.proc.pid)
         for c in self.children:
             if c.state in ("running", "restarting", "starting"):
                 c.state = "stopped"
@@ -190,7 +193,7 @@ class Supervisor:
                 return
             try:
                 msg = decode(frames)
-            except MessageError:
+            except Exception:  # noqa: BLE001 - a bad heartbeat must never stop the supervisor
                 continue
             name = msg.body.get("instance", msg.topic.split("/", 1)[-1])
             self.heartbeats[name] = msg.body

@@ -16,7 +16,6 @@ import numpy as np
 
 from kagami.runtime.bus import Subscriber
 from kagami.runtime.config import Graph
-from kagami.runtime.errors import MessageError
 from kagami.runtime.messages import decode
 
 POINTS = ("face", "left_hand", "right_hand")
@@ -40,6 +39,8 @@ class AccuracyMeter:
             self.truth[seq] = body
             for old in [s for s in self.truth if s < seq - self.keep]:
                 del self.truth[old]
+            for old in [s for s in self.pending if s < seq - self.keep]:
+                del self.pending[old]  # their truth never came
             for t, b in self.pending.pop(seq, []):
                 self.add(t, seq, b)
             return
@@ -67,7 +68,8 @@ class AccuracyMeter:
         for p in POINTS:
             e = np.asarray(self.point_err[p]) * 100
             out["points"][p] = {
-                "n": int(e.size), "present": self.point_seen[p] / max(1, self.point_visible[p]),
+                "n": int(e.size),
+                "present": self.point_seen[p] / self.point_visible[p] if self.point_visible[p] else None,
                 "rms_cm": float(np.sqrt(np.mean(e ** 2))) if e.size else None,
                 "median_cm": float(np.median(e)) if e.size else None,
                 "p95_cm": float(np.percentile(e, 95)) if e.size else None}
@@ -84,7 +86,8 @@ def format_summary(s: dict) -> str:
 
     lines = [f"{'point':<11} {'n':>5} {'present':>8} {'RMS cm':>7} {'median':>7} {'p95':>7}"]
     for p, r in s["points"].items():
-        lines.append(f"{p:<11} {r['n']:>5} {r['present'] * 100:>7.1f}% {f(r['rms_cm']):>7} {f(r['median_cm']):>7} "
+        present = "-" if r["present"] is None else f"{r['present'] * 100:.1f}%"
+        lines.append(f"{p:<11} {r['n']:>5} {present:>8} {f(r['rms_cm']):>7} {f(r['median_cm']):>7} "
                      f"{f(r['p95_cm']):>7}")
     lines.append(f"{'joint':<15} {'n':>5} {'median cm':>10} {'p90 cm':>7}")
     for j, r in s["joints"].items():
@@ -107,7 +110,7 @@ def cmd_accuracy(args) -> int:
             while (frames := sub.recv_frames_nowait()) is not None:
                 try:
                     msg = decode(frames)
-                except MessageError:
+                except Exception:  # noqa: BLE001 - bad input is skipped, never fatal
                     continue
                 if msg.topic in families:
                     got_any = True

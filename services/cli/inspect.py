@@ -8,10 +8,14 @@ import time
 
 from kagami.runtime.bus import Subscriber
 from kagami.runtime.config import STATUS_FAMILY, Graph
-from kagami.runtime.errors import KagamiError, MessageError
+import logging
+
+from kagami.runtime.errors import KagamiError
 from kagami.runtime.messages import Message, decode, summarise
 from kagami.runtime.schemas import validate_message
 from kagami.runtime.service_main import resolve_rig
+
+log = logging.getLogger("kagami")
 
 
 def _graph_and_cameras(args) -> tuple[Graph, list[str]]:
@@ -19,8 +23,10 @@ def _graph_and_cameras(args) -> tuple[Graph, list[str]]:
     try:
         rig, _ = resolve_rig(graph, args.cameras)
         cameras = rig.names
-    except KagamiError:
+    except KagamiError as exc:
         cameras = []  # only per-camera replicas need the names
+        if any(s.replicas == "per_camera" for s in graph.services.values()):
+            log.warning("per-camera replicas are left out: %s", exc)
     return graph, cameras
 
 
@@ -108,7 +114,7 @@ def cmd_tap(args) -> int:
                 continue
             try:
                 msg = decode(frames, recv_ns=time.time_ns())
-            except MessageError as exc:
+            except Exception as exc:  # noqa: BLE001 - tap reports bad input, never dies of it
                 malformed += 1
                 print(f"MALFORMED: {exc}", file=out, flush=True)
                 continue
@@ -176,7 +182,7 @@ def collect_status(graph: Graph, cameras: list[str], wait_s: float) -> dict[str,
                 frames = sub.recv_frames_nowait()
                 try:
                     msg = decode(frames)
-                except MessageError:
+                except Exception:  # noqa: BLE001 - a bad heartbeat is skipped
                     continue
                 seen[msg.body.get("instance", msg.topic)] = msg.body
             if len(seen) == len(endpoints):

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import logging
 import sys
 from pathlib import Path
@@ -57,7 +58,7 @@ def _call_tool(verb: str, name: str, argv: list[str]) -> int:
     return int(getattr(module, func)(argv) or 0)
 
 
-def _parse_set(items: list[str]) -> dict[str, dict]:
+def _parse_set(items: list[str], services: list[str]) -> dict[str, dict]:
     """``--set service.key=value`` (value read as YAML) -> {service: {key: value}}."""
     out: dict[str, dict] = {}
     for item in items:
@@ -65,7 +66,15 @@ def _parse_set(items: list[str]) -> dict[str, dict]:
             raise KagamiError(f"--set {item!r}: expected SERVICE.KEY=VALUE, e.g. --set blob-tracker.markers=false")
         lhs, value = item.split("=", 1)
         service, key = lhs.split(".", 1)
-        out.setdefault(service, {})[key] = yaml.safe_load(value)
+        if service not in services:
+            raise KagamiError(f"--set {item!r}: no service {service!r}; services: {', '.join(services)}")
+        try:
+            parsed = yaml.safe_load(value)
+            json.dumps(parsed)
+        except (yaml.YAMLError, TypeError, ValueError) as exc:
+            raise KagamiError(f"--set {item!r}: {value!r} is not a plain YAML value (number, string, "
+                              f"true/false, list or map): {exc}") from None
+        out.setdefault(service, {})[key] = parsed
     return out
 
 
@@ -93,17 +102,20 @@ def cmd_up(args) -> int:
     from kagami.runtime.config import Graph
 
     graph = Graph.load(args.pipeline)
-    overrides = _parse_set(args.set or [])
+    overrides = _parse_set(args.set or [], list(graph.services))
     for flag in CAPTURE_FLAGS:
         value = getattr(args, flag)
-        if value not in (None, False):
+        if value is not None and value is not False:  # --seed 0 is a seed
             overrides.setdefault("capture", {})[flag] = value
+    source = overrides.get("capture", {}).get("source")
+    if isinstance(source, str) and source.startswith("video:"):  # paths are the user's, from here
+        overrides["capture"]["source"] = "video:" + str(Path(source[len("video:"):]).resolve())
     if args.rate not in (None, "max"):
         try:
             overrides["capture"]["rate"] = float(args.rate)
         except ValueError:
             raise KagamiError(f"--rate {args.rate!r}: give frames per second (e.g. 15) or 'max'") from None
-    cameras = args.cameras
+    cameras = str(Path(args.cameras).resolve()) if args.cameras else None
     source = overrides.get("capture", {}).get("source", "")
     if cameras is None and isinstance(source, str) and source.startswith("video:"):
         cameras = str(Path(source[len("video:"):]) / "cameras.yaml")
@@ -162,7 +174,35 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _dispatch_early(argv: list[str]) -> int | None:
+    """Verbs whose arguments (and --help) belong to another parser: hand them over untouched."""
+    if not argv:
+        return None
+    verb, rest = argv[0], argv[1:]
+    if verb == "run-service":
+        from kagami.runtime.service_main import main as service_main
+
+        return service_main(rest)
+    if verb in TOOLS:
+        setup_logging(None)
+        if not rest or rest[0] in ("-h", "--help"):
+            print(f"usage: kagami {verb} {{{','.join(TOOLS[verb])}}} [--help]\n")
+            for name, target in TOOLS[verb].items():
+                print(f"  kagami {verb} {name:<13} ({target.split(':')[0]})")
+            return 0
+        try:
+            return _call_tool(verb, rest[0], rest[1:])
+        except KagamiError as exc:
+            log.error("%s", exc)
+            return 2
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    early = _dispatch_early(argv)
+    if early is not None:
+        return early
     parser = build_parser()
     args = parser.parse_args(argv)
     setup_logging(args.log_level)

@@ -167,9 +167,8 @@ class Graph:
     def host_of(self, spec: ServiceSpec) -> str:
         return os.environ.get(f"KAGAMI_HOST_{_env_key(spec.name)}", spec.host)
 
-    @staticmethod
-    def bind_host() -> str:
-        return os.environ.get("KAGAMI_BIND_HOST", "127.0.0.1")
+    def bind_host(self) -> str:
+        return os.environ.get("KAGAMI_BIND_HOST", self.doc.get("bind_host", "127.0.0.1"))
 
     def bind_endpoint(self, instance: Instance, family: str) -> str:
         """Where ``instance`` binds its publisher of ``family`` (or ``status``)."""

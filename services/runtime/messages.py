@@ -11,6 +11,7 @@ with what was wrong, so a receiver counts it as malformed and carries on.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from typing import Any, Sequence
 
@@ -68,6 +69,9 @@ def _pack_arrays(value: Any, buffers: list) -> Any:
         return {ARRAY_KEY: len(buffers) - 1, "dtype": arr.dtype.str, "shape": list(arr.shape),
                 "encoding": "raw"}
     if isinstance(value, dict):
+        bad = [k for k in value if not isinstance(k, str)]
+        if bad:
+            raise MessageError(f"map keys must be strings (receivers refuse others), got {bad[:3]!r}")
         return {k: _pack_arrays(v, buffers) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
         return [_pack_arrays(v, buffers) for v in value]
@@ -113,9 +117,9 @@ def _check_envelope(wire: Any) -> None:
     if not (isinstance(schema, dict) and isinstance(schema.get("name"), str)
             and isinstance(schema.get("version"), int)):
         raise MessageError("'schema' must be a map {name: str, version: int}")
-    if not isinstance(wire["seq"], int) or wire["seq"] < 0:
+    if type(wire["seq"]) is not int or wire["seq"] < 0:
         raise MessageError(f"'seq' must be a non-negative integer, got {wire['seq']!r}")
-    if not isinstance(wire["stamp_ns"], int) or wire["stamp_ns"] < 0:
+    if type(wire["stamp_ns"]) is not int or wire["stamp_ns"] < 0:
         raise MessageError(f"'stamp_ns' must be a non-negative integer, got {wire['stamp_ns']!r}")
     trace = wire["trace"]
     if not isinstance(trace, list) or not all(
@@ -136,17 +140,19 @@ def _unpack_arrays(value: Any, buffers: Sequence[memoryview], used: set) -> Any:
 
 def _make_array(desc: dict, buffers: Sequence[memoryview], used: set) -> np.ndarray:
     index, shape = desc.get(ARRAY_KEY), desc.get("shape")
-    if not isinstance(index, int) or not 0 <= index < len(buffers):
+    if type(index) is not int or not 0 <= index < len(buffers):
         raise MessageError(f"array descriptor points at buffer {index!r}, but {len(buffers)} buffers came")
     if index in used:
         raise MessageError(f"buffer {index} is claimed by two arrays")
     used.add(index)
     if not (isinstance(shape, list) and len(shape) <= _MAX_DIMS
-            and all(isinstance(n, int) and n >= 0 for n in shape)):
+            and all(type(n) is int and n >= 0 for n in shape)):
         raise MessageError(f"array {index} has a bad shape {shape!r}")
+    if not isinstance(desc.get("dtype"), str):
+        raise MessageError(f"array {index} names no dtype (a string such as '|u1' or '<f8')")
     try:
-        dtype = np.dtype(desc.get("dtype"))
-    except TypeError as exc:
+        dtype = np.dtype(desc["dtype"])
+    except (TypeError, ValueError) as exc:
         raise MessageError(f"array {index} has an unknown dtype {desc.get('dtype')!r}") from exc
     if dtype.kind not in _ALLOWED_KINDS:
         raise MessageError(f"array {index} has a forbidden dtype {dtype}")
@@ -155,13 +161,16 @@ def _make_array(desc: dict, buffers: Sequence[memoryview], used: set) -> np.ndar
     if encoding == "jpeg":
         import cv2  # only needed for compressed images
 
-        image = cv2.imdecode(np.frombuffer(buf, np.uint8), cv2.IMREAD_UNCHANGED)
+        try:
+            image = cv2.imdecode(np.frombuffer(buf, np.uint8), cv2.IMREAD_UNCHANGED) if buf.nbytes else None
+        except cv2.error:
+            image = None
         if image is None or list(image.shape) != shape:
             raise MessageError(f"array {index}: jpeg buffer does not decode to shape {shape}")
         return image
     if encoding != "raw":
         raise MessageError(f"array {index} has an unknown encoding {encoding!r} (raw or jpeg)")
-    expected = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
+    expected = math.prod(shape) * dtype.itemsize  # Python ints: no overflow on absurd shapes
     if buf.nbytes != expected:
         raise MessageError(f"array {index}: buffer holds {buf.nbytes} bytes, shape {shape} of {dtype} "
                            f"needs {expected}")

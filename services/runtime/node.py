@@ -156,6 +156,7 @@ class Node(BaseNode):
         self._policies = {family: spec[1] for family, spec in inputs.items()}
         self._publishers: dict[str, Publisher] = {}
         self._sub: Subscriber | None = None
+        self._prefixes: list[str] = []
         self._flows: list[FlowWatch] = []
         self._status_pub: Publisher | None = None
         try:
@@ -164,8 +165,11 @@ class Node(BaseNode):
                 self._publishers[family] = Publisher(endpoint, hwm)
             if inputs:
                 endpoints = [e for spec in inputs.values() for e in spec[0]]
-                prefixes = [p for family, spec in inputs.items() for p in (spec[2] if len(spec) > 2 else [family])]
-                self._sub = Subscriber(endpoints, prefixes)
+                self._prefixes = [p for family, spec in inputs.items()
+                                  for p in (spec[2] if len(spec) > 2 else [family])]
+                lossless = any(policy == "queue" for policy in self._policies.values())
+                # latest-wins readers keep a short queue: a stalled one must not hoard frames
+                self._sub = Subscriber(endpoints, self._prefixes, hwm=1000 if lossless else 16)
         except BaseException:
             self.close()
             raise
@@ -209,8 +213,9 @@ class Node(BaseNode):
             except MessageError as exc:
                 self.report_error("malformed", str(exc))
                 continue
-            if msg.family not in self._policies:
-                continue  # a topic that only shares our prefix
+            if msg.family not in self._policies or not any(
+                    msg.topic == p or msg.topic.startswith(p + "/") for p in self._prefixes):
+                continue  # a topic that only shares our prefix (frames/cam10 for frames/cam1)
             self.status.on_receive(msg.topic, msg.stamp_ns, msg.recv_ns)
             if self._policies[msg.family] == "latest" and msg.topic in latest_index:
                 pending[latest_index[msg.topic]] = None  # superseded: latest wins

@@ -1,7 +1,8 @@
 """Run one service of the graph as this process: ``kagami run-service NAME``.
 
 Exit codes: 0 the service finished (a finite source ran out), 2 a KagamiError (bad config, bad
-source: restarting would not help), 1 anything else (the supervisor restarts it).
+source: restarting would not help), 143 stopped by SIGTERM/SIGINT (a stop the supervisor did not
+ask for is a death, and it restarts the service), 1 anything else (restarted too).
 """
 from __future__ import annotations
 
@@ -21,6 +22,8 @@ from .logs import setup_logging
 from .node import Node
 
 log = logging.getLogger("kagami.service")
+
+STOPPED_EXIT = 143  # 128 + SIGTERM: told to stop before the service was done
 
 
 def load_service_module(module_name: str):
@@ -50,7 +53,12 @@ def build(args) -> tuple[Node, ServiceContext, object]:
     if not 0 <= args.replica < len(instances):
         raise ConfigError(f"{spec.name} has {len(instances)} replica(s); --replica {args.replica} is out of range")
     inst = instances[args.replica]
-    overrides = json.loads(args.options) if args.options else {}
+    try:
+        overrides = json.loads(args.options) if args.options else {}
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"--options {args.options!r} is not valid JSON: {exc}") from exc
+    if not isinstance(overrides, dict):
+        raise ConfigError(f"--options must be a JSON object of option: value, got {args.options!r}")
     options = resolve_options(spec.name, module.OPTIONS, spec.options, overrides)
     running = args.running.split(",") if args.running else list(graph.services)
     ctx = ServiceContext(service=spec.name, instance=inst.name, options=options, rig=rig,
@@ -87,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
         state = "finished" if node.running else "stopped"
         log.info("%s %s", ctx.instance, state)
         node.close(state)
-        return 0
+        return 0 if state == "finished" else STOPPED_EXIT
     except KagamiError as exc:
         log.error("%s: %s", args.service, exc)
         if node is not None:
@@ -97,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         if node is not None:
             node.close("stopped")
-        return 0
+        return STOPPED_EXIT
 
 
 if __name__ == "__main__":

@@ -71,6 +71,31 @@ def test_missing_buffer_extra_buffer_and_bad_dtype_are_refused():
         decode([frames[0], msgpack.packb(wire), frames[2]])
 
 
+@pytest.mark.parametrize("change, fragment", [
+    ({"shape": [2 ** 32, 2 ** 32]}, "needs"),            # a size that overflows int64
+    ({"shape": [True]}, "bad shape"),                    # bools are not dimensions
+    ({"dtype": None}, "names no dtype"),
+    ({"dtype": "not-a-dtype"}, "unknown dtype"),
+    ({"encoding": "jpeg"}, "jpeg buffer does not decode"),
+    ({"__ndarray__": True}, "points at buffer"),
+])
+def test_hostile_array_descriptors_are_malformed_not_crashes(change, fragment):
+    frames = encode(_msg({"payload": np.zeros(4, np.uint8)}))
+    wire = msgpack.unpackb(frames[1])
+    wire["payload"].update(change)
+    with pytest.raises(MessageError, match=fragment):
+        decode([frames[0], msgpack.packb(wire), b""])
+
+
+def test_bool_seq_and_non_string_keys_are_refused():
+    wire = msgpack.unpackb(encode(_msg({"n": 1}))[1])
+    wire["seq"] = True
+    with pytest.raises(MessageError, match="seq"):
+        decode([b"ticks", msgpack.packb(wire)])
+    with pytest.raises(MessageError, match="map keys must be strings"):
+        encode(_msg({"points": {3: [1, 2]}}))
+
+
 def test_object_arrays_and_unpackable_values_cannot_be_sent():
     with pytest.raises(MessageError):
         encode(_msg({"a": np.array([object()])}))

@@ -180,6 +180,22 @@ def test_a_killed_service_is_restarted_within_2s_and_counted(kagami, beats):
              what="ticks to flow again")
 
 
+def test_a_service_stopped_from_outside_is_restarted_not_taken_as_finished(kagami, beats):
+    kagami("up", *TOY, "--duration", "40", "--no-table")
+    first = wait_for(lambda: beats.latest.get("echo"), timeout=20, what="echo heartbeat")
+    os.kill(first["pid"], signal.SIGTERM)
+    again = wait_for(lambda: (b := beats.latest.get("echo")) and b["pid"] != first["pid"] and b, timeout=10,
+                     what="echo to be restarted")
+    assert again["restarts"] == 1
+
+
+def test_every_verb_has_help():
+    for verb in (["up"], ["tap"], ["status"], ["graph"], ["accuracy"], ["bench"], ["bench", "bus"],
+                 ["calibrate", "cameras"], ["calibrate", "skin"], ["studio", "export"], ["run-service"]):
+        code, out = run_kagami(*verb, "--help", timeout=30)
+        assert code == 0 and "usage" in out.lower(), (verb, out[-500:])
+
+
 def test_sigterm_to_up_leaves_no_child_after_5s(kagami, beats):
     up = kagami("up", *TOY, "--duration", "60", "--no-table")
     wait_for(lambda: {"ticker", "echo"} <= set(beats.latest), timeout=20, what="both heartbeats")
