@@ -47,6 +47,16 @@ SMOOTHING_DEFAULTS = {"min_cutoff": 1.0, "beta": 10.0, "d_cutoff": 1.0, "max_gap
 GATE_DEFAULTS = {"max_accel_m_s2": 20.0, "slack_m": 0.03, "relock_frames": 3, "max_gap_s": 0.5}
 
 
+def _map_option(name: str, value, defaults: dict, off: str) -> dict | None:
+    """None, or ``value`` (a map with keys among ``defaults``) over ``defaults``."""
+    if value is None:
+        return None
+    if not isinstance(value, dict) or set(value) - set(defaults):
+        raise ConfigError(f"triangulator option {name}={value!r}: give {off} or a map with "
+                          f"keys among {', '.join(defaults)}")
+    return {**defaults, **value}
+
+
 def build(options: dict, rig: CameraRig | None) -> tuple[EffectorsCore, ViewJoiner]:
     """The core and the joiner for these options (raises ConfigError on a bad option)."""
     if options.get("cameras"):
@@ -58,20 +68,11 @@ def build(options: dict, rig: CameraRig | None) -> tuple[EffectorsCore, ViewJoin
     if options.get("panel"):
         path = config_dir() / options["panel"] if not str(options["panel"]).startswith("/") else options["panel"]
         panel = PanelModel.load(path)
-    smoothing = options.get("smoothing")
+    smoothing = _map_option("smoothing", options.get("smoothing"), SMOOTHING_DEFAULTS, "null")
     if smoothing is not None:
-        if not isinstance(smoothing, dict) or set(smoothing) - set(SMOOTHING_DEFAULTS):
-            raise ConfigError(f"triangulator option smoothing={smoothing!r}: give null or a map with "
-                              f"keys among {', '.join(SMOOTHING_DEFAULTS)}")
-        smoothing = {**SMOOTHING_DEFAULTS, **smoothing}
         log.info("smoothing: One Euro %s; it lags %.0f ms at rest, %.0f ms at 0.5 m/s, %.0f ms at 1 m/s",
                  smoothing, *(1000 * lag_s(v, smoothing["min_cutoff"], smoothing["beta"]) for v in (0, 0.5, 1)))
-    gate = options.get("motion_gate")
-    if gate is not None:
-        if not isinstance(gate, dict) or set(gate) - set(GATE_DEFAULTS):
-            raise ConfigError(f"triangulator option motion_gate={gate!r}: give null (off) or a map with "
-                              f"keys among {', '.join(GATE_DEFAULTS)}")
-        gate = {**GATE_DEFAULTS, **gate}
+    gate = _map_option("motion_gate", options.get("motion_gate"), GATE_DEFAULTS, "null (off)")
     try:
         core = EffectorsCore(rig, max_reprojection_px=float(options["max_reprojection_px"]),
                              panel=panel, panel_method=options["panel_method"], smoothing=smoothing,
