@@ -28,4 +28,6 @@ pipq "pyrender==0.1.45"
 pipq -e ".[test]"
 pipq "PyOpenGL==3.1.10"
 "$PY" -c "import kagami.runtime, zmq, msgpack, cv2, pyrender" || { echo "setup: the install is incomplete" >&2; exit 1; }
+if command -v pyenv >/dev/null 2>&1; then pyenv rehash || true; fi  # make the new `kagami` shim visible
+command -v kagami >/dev/null 2>&1 || echo "setup: 'kagami' is not on PATH; run it as '$PY -m kagami.cli.main'" >&2
 echo "setup: done ($("$PY" -c 'import kagami; print("kagami", kagami.__version__)'))" >&2
