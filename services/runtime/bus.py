@@ -6,13 +6,12 @@ reads).  Every socket has LINGER 0, every receive a deadline; nothing here block
 from __future__ import annotations
 
 import logging
-import time
-from typing import Iterable, Iterator
+from typing import Iterable
 
 import zmq
 
 from .errors import ConfigError
-from .messages import Message, decode, decode_map, encode
+from .messages import Message, decode_map, encode
 
 log = logging.getLogger(__name__)
 
@@ -39,9 +38,6 @@ class Publisher:
 
     def send(self, msg: Message) -> None:
         self.socket.send_multipart(encode(msg), copy=False)
-
-    def send_frames(self, frames: list) -> None:
-        self.socket.send_multipart(frames, copy=False)
 
     def close(self) -> None:
         self.socket.close(0)
@@ -72,23 +68,6 @@ class Subscriber:
             return self.socket.recv_multipart(zmq.NOBLOCK, copy=False)
         except zmq.Again:
             return None
-
-    def recv(self, timeout_s: float) -> Message | None:
-        """The next decoded message within ``timeout_s``, or None.  Raises MessageError if malformed."""
-        if not self.wait(timeout_s):
-            return None
-        frames = self.recv_frames_nowait()
-        return None if frames is None else decode(frames, recv_ns=time.time_ns())
-
-    def messages(self, timeout_s: float, count: int | None = None) -> Iterator[Message]:
-        """Decoded messages until ``timeout_s`` passes with none or ``count`` have come."""
-        n = 0
-        while count is None or n < count:
-            msg = self.recv(timeout_s)
-            if msg is None:
-                return
-            n += 1
-            yield msg
 
     def close(self) -> None:
         self.socket.close(0)
