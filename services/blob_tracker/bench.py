@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
-        from kagami.capture.studio import Studio
+        from kagami.studio.studio import Studio
         rig = _rig(args.cameras)
         options = _options(args.set)
     except (KagamiError, ImportError) as exc:

@@ -94,7 +94,7 @@ def run_scenario(studio, rig, scenario: str, frames=None, options: dict | None =
     """Track every camera of ``studio`` over ``frames`` (an iterable of frame indices, default all).
 
     Args:
-        studio: a :class:`kagami.capture.studio.Studio` (``frame(i).images``, ``.truth``).
+        studio: a :class:`kagami.studio.studio.Studio` (``frame(i).images``, ``.truth``).
         rig: its :class:`CameraRig`.
         shots_at: frame indices at which to keep (camera, image, blobs) for pictures.
     """

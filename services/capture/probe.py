@@ -42,7 +42,7 @@ def probe(folder, studio: str | None = None, seed: int = 0, limit: int | None = 
                                 "size": list(c.image_size)} for c in src.rig}}
     ref = None
     if studio:
-        from .studio import Studio
+        from kagami.studio.studio import Studio
         ref = Studio(src.rig, scenario=studio, seed=seed, fps=src.fps)
     errors, blurred, n, t_read = [], [], 0, 0.0
     while limit is None or n < limit:

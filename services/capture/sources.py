@@ -99,7 +99,7 @@ class RateMeter:
 
 
 class SyntheticSource(FrameSource):
-    """The synthetic studio (:class:`kagami.capture.studio.Studio`) as a source.
+    """The synthetic studio (:class:`kagami.studio.studio.Studio`) as a source.
 
     Finite: it ends after the scenario's last frame unless ``loop`` (then it restarts the script,
     ``index`` keeps increasing, ``frame_index`` restarts at 0).
@@ -111,7 +111,7 @@ class SyntheticSource(FrameSource):
         """``height_m``: the performer's height (None: the skeleton's reference); ``noise``: False
         for clean images (no sensor noise, blur or light drift)."""
         if studio_factory is None:
-            from kagami.capture.studio import Studio as studio_factory  # noqa: N813
+            from kagami.studio.studio import Studio as studio_factory  # noqa: N813
         self.rig = rig
         self.fps = float(fps)
         self.loop = bool(loop)

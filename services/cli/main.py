@@ -28,7 +28,7 @@ log = logging.getLogger("kagami")
 TOOLS = {
     "bench": {
         "bus": "kagami.runtime.bench:main",
-        "studio": "kagami.capture.bench:main",
+        "studio": "kagami.studio.bench:main",
         "tracker": "kagami.blob_tracker.bench:main",
         "triangulator": "kagami.triangulator.bench:main",
         "pose": "kagami.pose_synthesiser.bench:main",
@@ -38,7 +38,7 @@ TOOLS = {
         "skin": "kagami.blob_tracker.calibrate_skin:main",
     },
     "studio": {
-        "export": "kagami.capture.export:main",
+        "export": "kagami.studio.export:main",
     },
 }
 

@@ -36,7 +36,7 @@ SHOULDERS = ("left_shoulder", "right_shoulder")
 
 def studio_frames(scenario: str, fps: float, seed: int, frames: int | None = None) -> list[tuple[float, dict]]:
     """[(t_s, {joint: (3,), "face": (3,)})] of the studio's script at its frame times."""
-    from kagami.capture.studio import Studio
+    from kagami.studio.studio import Studio
     from kagami.runtime.cameras import CameraRig
     from kagami.runtime.paths import config_dir
     rig = CameraRig.load(config_dir() / "cameras" / "studio.yaml")
@@ -50,7 +50,7 @@ def tracker_frames(scenario: str, fps: float, seed: int, frames: int | None = No
     the studio's images through the blob tracker (per camera) and the triangulator's core
     (``null`` where a point was not triangulated)."""
     from kagami.blob_tracker.core import CameraTracker
-    from kagami.capture.studio import Studio
+    from kagami.studio.studio import Studio
     from kagami.runtime.cameras import CameraRig
     from kagami.runtime.paths import config_dir
     from kagami.triangulator.core import PARTS, EffectorsCore

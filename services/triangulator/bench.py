@@ -141,7 +141,7 @@ def _projected_views(rig, pts, rng, noise_px, outliers):
 
 
 def accuracy(args) -> int:
-    from kagami.capture.studio import SCENARIOS, Studio  # the studio is only needed here
+    from kagami.studio.studio import SCENARIOS, Studio  # the studio is only needed here
 
     rig = _rig(args.rig)
     scenarios = list(SCENARIOS) if args.scenario == "all" else args.scenario.split(",")

@@ -75,7 +75,7 @@ def test_unknown_option_is_refused():
 
 
 def test_calibrate_skin_then_the_service_uses_the_model(tmp_path):
-    studio = pytest.importorskip("kagami.capture.studio")
+    studio = pytest.importorskip("kagami.studio.studio")
     from kagami.blob_tracker import calibrate_skin
     from kagami.runtime.paths import config_dir
     out = tmp_path / "skin.yaml"

@@ -13,7 +13,7 @@ from kagami.blob_tracker.evaluate import run_scenario
 from kagami.runtime.cameras import CameraRig
 from kagami.runtime.paths import config_dir
 
-studio = pytest.importorskip("kagami.capture.studio")
+studio = pytest.importorskip("kagami.studio.studio")
 
 WINDOWS = {               # scenario -> frames (scripted phases inside)
     "tea": range(440, 680),           # reach, cross, lift, hand_over_face, lower

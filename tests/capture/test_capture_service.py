@@ -226,7 +226,7 @@ def test_first_tick_is_resent_until_the_sinks_have_it(rate):
 
 
 def test_real_studio_messages_match_their_schemas():
-    studio = pytest.importorskip("kagami.capture.studio")
+    studio = pytest.importorskip("kagami.studio.studio")
     from kagami.runtime.paths import config_dir
 
     rig = CameraRig.load(config_dir() / "cameras" / "studio.yaml")

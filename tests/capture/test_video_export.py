@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from kagami.capture import export as export_mod
-from kagami.capture.export import export, main
+from kagami.studio import export as export_mod
+from kagami.studio.export import export, main
 from kagami.capture.video import VideoFolderSource
 from kagami.runtime.cameras import CameraRig
 from kagami.runtime.errors import ConfigError
@@ -96,7 +96,7 @@ def test_studio_round_trip_both_cameras(tmp_path):
     """
     import cv2
 
-    studio_mod = pytest.importorskip("kagami.capture.studio")
+    studio_mod = pytest.importorskip("kagami.studio.studio")
     rig = CameraRig.load(config_dir() / "cameras" / "studio.yaml")
     studio = studio_mod.Studio(rig, scenario="tea", seed=3, fps=30.0)
     for codec, frames, limit, blurred_limit in (("mp4v", 20, 4.5, 2.5), ("png", 3, 0.0, 0.0)):

@@ -9,7 +9,7 @@ With four cameras and one camera's blobs 40 px off, the wrong view must be rejec
 import numpy as np
 import pytest
 
-from kagami.capture.studio import SCENARIOS, Studio
+from kagami.studio.studio import SCENARIOS, Studio
 from kagami.triangulator.bench import _projected_views
 from kagami.triangulator.core import PARTS, EffectorsCore
 from kagami.triangulator.service import GATE_DEFAULTS

@@ -1,4 +1,4 @@
-"""The synthetic studio's public API and the honesty of its truth (kagami.capture.studio)."""
+"""The synthetic studio's public API and the honesty of its truth (kagami.studio.studio)."""
 from __future__ import annotations
 
 import json
@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from kagami.capture.studio import PARTS, SCENARIOS, Studio, load_scene
+from kagami.studio.studio import PARTS, SCENARIOS, Studio, load_scene
 from kagami.runtime.cameras import Camera, CameraRig
 from kagami.runtime.errors import ConfigError, KagamiError
 from kagami.runtime.paths import config_dir
@@ -158,7 +158,7 @@ def test_unoccluded_regions_are_centred_on_the_truth(clean, scenario):
 
 
 def _prims_and_panel(studio, t):
-    from kagami.capture.draw import body_primitives
+    from kagami.studio.draw import body_primitives
     pose = studio.performer.pose_at(t)
     prims = body_primitives(pose, studio.skeleton.body, studio.scene["performer"], studio.skeleton.scale)
     panel = studio._panel_geometry(pose)

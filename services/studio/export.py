@@ -19,14 +19,14 @@ from kagami.runtime.cameras import CameraRig
 from kagami.runtime.errors import ConfigError, KagamiError
 from kagami.runtime.paths import config_dir
 
-from .video import CAMERAS_FILE, CODECS, TRUTH_FILE, VIDEO_EXTENSIONS, VideoFolderWriter
+from kagami.capture.video import CAMERAS_FILE, CODECS, TRUTH_FILE, VIDEO_EXTENSIONS, VideoFolderWriter
 
 log = logging.getLogger(__name__)
 
 
 def _scenarios() -> tuple[str, ...]:
     try:
-        from kagami.capture.studio import SCENARIOS
+        from kagami.studio.studio import SCENARIOS
     except ImportError:  # the studio module is missing: argparse then accepts any name
         return ()
     return tuple(SCENARIOS)
@@ -99,13 +99,13 @@ def export(scenario: str, out: Path, rig: CameraRig, n_frames: int | None = None
     """Render ``scenario`` into the video folder ``out``; returns a summary dict.
 
     ``n_frames`` / ``seconds`` bound the length (None: the whole scenario, which is also the
-    maximum).  ``studio_factory`` replaces :class:`kagami.capture.studio.Studio` in tests.
+    maximum).  ``studio_factory`` replaces :class:`kagami.studio.studio.Studio` in tests.
     """
     if fps <= 0:
         raise ConfigError(f"--fps {fps}: give a positive frame rate")
     _prepare(out, rig, force)
     if studio_factory is None:
-        from kagami.capture.studio import Studio as studio_factory  # noqa: N813
+        from kagami.studio.studio import Studio as studio_factory  # noqa: N813
     studio = studio_factory(rig, scenario=scenario, seed=seed, fps=fps)
     total = int(studio.n_frames)
     if seconds is not None:

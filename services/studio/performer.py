@@ -4,7 +4,7 @@ Pure geometry (numpy in, numpy out).  World frame: right-handed, metres, +Z up; 
 -Y, the person's own left is +X (docs/contracts.md).  Link lengths are exactly those of
 ``config/skeleton.yaml``, scaled by ``height_m / reference_height_m``.
 
-A script (``config/studio/<scenario>.yaml``, see :mod:`kagami.capture.performer_script`) gives hand targets,
+A script (``config/studio/<scenario>.yaml``, see :mod:`kagami.studio.script`) gives hand targets,
 torso and head angles and the panel pose at keyframes; between keyframes every channel follows a
 minimum-jerk profile.  Arms are solved by analytic two-bone IK from the shoulder to the hand target;
 the elbow swivels to where gravity would hang it (as low as the arm allows, a little outward and
@@ -23,7 +23,7 @@ import yaml
 from kagami.runtime.errors import ConfigError
 from kagami.runtime.paths import config_dir
 
-from .performer_script import Script, door_knob, minimum_jerk
+from .script import Script, door_knob, minimum_jerk
 
 log = logging.getLogger(__name__)
 

@@ -1,12 +1,12 @@
-"""The studio's performer and scripts: skeleton, IK, scripted moments (kagami.capture.performer)."""
+"""The studio's performer and scripts: skeleton, IK, scripted moments (kagami.studio.performer)."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from kagami.capture.performer import LoopNoise, Performer, Skeleton, two_bone_ik
-from kagami.capture.performer_script import Script, door_knob, minimum_jerk
-from kagami.capture.studio import SCENARIOS, Studio
+from kagami.studio.performer import LoopNoise, Performer, Skeleton, two_bone_ik
+from kagami.studio.script import Script, door_knob, minimum_jerk
+from kagami.studio.studio import SCENARIOS, Studio
 from kagami.runtime.cameras import CameraRig
 from kagami.runtime.errors import ConfigError
 from kagami.runtime.paths import config_dir

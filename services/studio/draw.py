@@ -55,7 +55,7 @@ class Capsule:
 
 
 def body_primitives(pose, body: dict, look: dict, scale: float = 1.0) -> list:
-    """The performer's primitives for one pose (see :class:`kagami.capture.performer.Pose`).
+    """The performer's primitives for one pose (see :class:`kagami.studio.performer.Pose`).
 
     Args:
         pose: the pose.

@@ -102,8 +102,8 @@ def honesty(rig: CameraRig, seed: int = 0, step: int = 5, out=None) -> dict:
     own drawn region, the share outside all skin, and the centroid error (px) of complete
     (unoccluded, in-image) regions.  Returns {scenario: {...}}.
     """
-    from kagami.capture.draw import LABELS
-    from kagami.capture.studio import PARTS, SCENARIOS, Studio
+    from kagami.studio.draw import LABELS
+    from kagami.studio.studio import PARTS, SCENARIOS, Studio
     out = out or sys.stdout
     results = {}
     print(f"{'scenario':<10} {'visible':>8} {'in own':>8} {'no skin':>8} {'complete':>9} "
@@ -140,7 +140,7 @@ def honesty(rig: CameraRig, seed: int = 0, step: int = 5, out=None) -> dict:
 
 def contact_sheet(rig: CameraRig, seed: int = 0, per_scenario: int = 4, scale: float = 0.5) -> np.ndarray:
     """uint8 BGR image: rows = scenarios, columns = moments (all cameras side by side)."""
-    from kagami.capture.studio import PARTS, SCENARIOS, Studio
+    from kagami.studio.studio import PARTS, SCENARIOS, Studio
     rows = []
     for scenario in SCENARIOS:
         studio = Studio(rig, scenario=scenario, seed=seed)
@@ -191,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
         log.error("--frames must be at least 1")
         return 2
     try:
-        from kagami.capture.studio import Studio
+        from kagami.studio.studio import Studio
         cv2.setNumThreads(max(1, args.threads))
         rig = CameraRig.load(Path(args.cameras))
         t0 = time.perf_counter()

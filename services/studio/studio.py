@@ -32,7 +32,7 @@ from kagami.runtime.paths import config_dir
 from .draw import LABELS, ViewRenderer, body_primitives
 from .draw_room import RoomView, render_room
 from .performer import Performer, Skeleton
-from .performer_script import Script
+from .script import Script
 
 log = logging.getLogger(__name__)
 

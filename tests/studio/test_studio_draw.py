@@ -5,10 +5,10 @@ import cv2
 import numpy as np
 import pytest
 
-from kagami.capture.bench import main as bench_main
-from kagami.capture.draw import Ellipsoid, ViewRenderer
-from kagami.capture.draw_room import render_room
-from kagami.capture.studio import Studio, load_scene
+from kagami.studio.bench import main as bench_main
+from kagami.studio.draw import Ellipsoid, ViewRenderer
+from kagami.studio.draw_room import render_room
+from kagami.studio.studio import Studio, load_scene
 from kagami.runtime.cameras import Camera, CameraRig
 from kagami.runtime.paths import config_dir
 
