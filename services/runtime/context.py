@@ -7,24 +7,17 @@ from pathlib import Path
 from typing import Any
 
 from .cameras import CameraRig
-from .errors import ConfigError
+from . import options as options_mod
 
 
-def resolve_options(service: str, defaults: dict, *layers: dict, where: str = "config/pipeline.yaml") -> dict:
-    """Merge option layers over a service's ``OPTIONS`` defaults, refusing unknown keys.
+def resolve_options(service: str, defaults, *layers: dict, where: str = "config/pipeline.yaml"):
+    """A service's options: its ``OPTIONS`` (an options dataclass, or a legacy dict of defaults)
+    with the layers merged over it, checked and converted (see :mod:`kagami.runtime.options`).
 
     Raises:
-        ConfigError naming the unknown key, the service and the keys it knows.
+        ConfigError naming the unknown or ill-typed key, the service and the keys it knows.
     """
-    out = dict(defaults)
-    for layer in layers:
-        for key, value in (layer or {}).items():
-            if key not in defaults:
-                raise ConfigError(
-                    f"service {service!r}: unknown option {key!r} (from {where} or --set); "
-                    f"known options: {', '.join(sorted(defaults)) or 'none'}")
-            out[key] = value
-    return out
+    return options_mod.resolve(service, defaults, *layers, where=where)
 
 
 @dataclasses.dataclass
@@ -32,7 +25,8 @@ class ServiceContext:
     """Attributes:
         service: service name (``blob-tracker``); instance: process name (``blob-tracker.cam0``).
         camera: the camera of a per-camera replica, else None.
-        options: the service's resolved options (every key of its OPTIONS).
+        options: the service's resolved options: an instance of its OPTIONS dataclass (fields),
+            or a dict for a service still declaring OPTIONS as a dict of defaults.
         rig: the camera rig every stage uses (None if the service needs none and none was given).
         cameras_path: where ``rig`` came from.
         sink_families: families of the last running stages (for a source's flow control).
@@ -42,7 +36,7 @@ class ServiceContext:
 
     service: str
     instance: str
-    options: dict
+    options: Any
     rig: CameraRig | None = None
     cameras_path: Path | None = None
     camera: str | None = None
@@ -58,5 +52,6 @@ class ServiceContext:
     def for_test(cls, options: dict | None = None, rig: CameraRig | None = None,
                  service: str = "test", defaults: dict | None = None, **kw) -> "ServiceContext":
         """A context for unit tests; with ``defaults`` (a module's OPTIONS) options are checked."""
-        opts = resolve_options(service, defaults, options or {}) if defaults is not None else dict(options or {})
+        opts = (resolve_options(service, defaults, options or {}, where="the test")
+                if defaults is not None else dict(options or {}))
         return cls(service=service, instance=kw.pop("instance", service), options=opts, rig=rig, **kw)

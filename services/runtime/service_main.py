@@ -20,6 +20,7 @@ from .context import ServiceContext, resolve_options
 from .errors import ConfigError, KagamiError
 from .logs import setup_logging
 from .node import Node
+from .options import is_options_class
 
 log = logging.getLogger("kagami.service")
 
@@ -27,14 +28,15 @@ STOPPED_EXIT = 143  # 128 + SIGTERM: told to stop before the service was done
 
 
 def load_service_module(module_name: str):
-    """The module of a service, checked for ``OPTIONS`` (dict) and ``run(node, ctx)``."""
+    """The module of a service, checked for ``OPTIONS`` (an options dataclass) and ``run(node, ctx)``."""
     try:
         module = importlib.import_module(module_name)
     except ModuleNotFoundError as exc:
         raise ConfigError(f"service module {module_name!r} is not installed ({exc}); "
                           "check `module:` in config/pipeline.yaml") from exc
-    if not callable(getattr(module, "run", None)) or not isinstance(getattr(module, "OPTIONS", None), dict):
-        raise ConfigError(f"{module_name} must define OPTIONS (a dict) and run(node, ctx)")
+    spec = getattr(module, "OPTIONS", None)
+    if not callable(getattr(module, "run", None)) or not (isinstance(spec, dict) or is_options_class(spec)):
+        raise ConfigError(f"{module_name} must define OPTIONS (an options dataclass) and run(node, ctx)")
     return module
 
 
