@@ -31,6 +31,7 @@ import logging
 
 import cv2
 import numpy as np
+from kagami.runtime.body import EFFECTORS
 
 from . import appearance
 from .merge import report
@@ -40,7 +41,7 @@ from .views import face_prior, lateral_fn, side_sign  # noqa: F401  (re-exported
 
 log = logging.getLogger(__name__)
 
-LABELS = ("face", "left_hand", "right_hand")
+LABELS = EFFECTORS
 FACE, LEFT, RIGHT = 0, 1, 2
 INF = 1e9
 

@@ -17,8 +17,9 @@ import numpy as np
 from kagami.runtime.bus import Subscriber
 from kagami.runtime.config import Graph
 from kagami.runtime.messages import decode
+from kagami.runtime.body import EFFECTORS
 
-POINTS = ("face", "left_hand", "right_hand")
+POINTS = EFFECTORS
 JOINTS = ("left_shoulder", "right_shoulder", "left_elbow", "right_elbow")
 
 

@@ -22,6 +22,7 @@ import numpy as np
 import yaml
 
 from kagami.runtime.errors import KagamiError
+from kagami.runtime.body import EFFECTORS
 
 from .fabrik import FabrikSolver
 from .synthesis import PoseSynthesiser
@@ -29,7 +30,7 @@ from .synthesis import PoseSynthesiser
 log = logging.getLogger(__name__)
 
 SCENARIOS = ("tea", "handshake", "door", "turntable")
-POINTS = ("face", "left_hand", "right_hand")
+POINTS = EFFECTORS
 ELBOWS = ("left_elbow", "right_elbow")
 SHOULDERS = ("left_shoulder", "right_shoulder")
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .skeleton import Skeleton
+from kagami.runtime.body import Skeleton
 
 
 def fabrik_chain(joints: np.ndarray, lengths: np.ndarray, target: np.ndarray, tol: float = 1e-3,

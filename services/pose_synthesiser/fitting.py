@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from .skeleton import Skeleton
+from kagami.runtime.body import Skeleton
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

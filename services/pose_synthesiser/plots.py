@@ -12,7 +12,7 @@ import numpy as np
 
 from kagami.runtime.errors import KagamiError
 
-from .skeleton import load
+from kagami.runtime.body import load
 
 COLOURS = {"truth": (60, 180, 60), "relax warm": (40, 40, 230), "fabrik warm": (230, 120, 30)}
 BG, INK, GRID = (250, 250, 250), (40, 40, 40), (215, 215, 215)

@@ -14,11 +14,11 @@ import logging
 import math
 
 from kagami.runtime.errors import ConfigError
+from kagami.runtime.body import HANDS
 
 log = logging.getLogger(__name__)
 
 FINGERS = ("thumb", "index", "middle", "ring", "little")
-HANDS = ("left_hand", "right_hand")
 DEFAULT = "relaxed"
 
 

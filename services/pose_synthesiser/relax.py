@@ -32,7 +32,7 @@ import time
 
 import numpy as np
 
-from .skeleton import Skeleton
+from kagami.runtime.body import Skeleton
 
 log = logging.getLogger(__name__)
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from kagami.runtime.errors import ConfigError, MessageError
 
-from . import skeleton as skeleton_mod
+from kagami.runtime import body as skeleton_mod
 from .fitting import Fitter
 from .postures import HANDS, Postures
 from .relax import RelaxParams, Relaxer, RelaxResult, _sub, body_frame

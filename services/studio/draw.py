@@ -22,10 +22,11 @@ import cv2
 import numpy as np
 
 from kagami.runtime.cameras import Camera
+from kagami.runtime.body import EFFECTORS
 
 from .draw_room import RoomView
 
-LABELS = {"face": 1, "left_hand": 2, "right_hand": 3}
+LABELS = {name: i + 1 for i, name in enumerate(EFFECTORS)}  # mask values
 
 
 @dataclasses.dataclass

@@ -28,6 +28,7 @@ import yaml
 from kagami.runtime.cameras import Camera, CameraRig
 from kagami.runtime.errors import ConfigError
 from kagami.runtime.paths import config_dir
+from kagami.runtime.body import EFFECTORS
 
 from .draw import LABELS, ViewRenderer, body_primitives
 from .draw_room import RoomView, render_room
@@ -37,7 +38,7 @@ from .script import Script
 log = logging.getLogger(__name__)
 
 SCENARIOS = ("tea", "handshake", "door", "turntable")
-PARTS = ("face", "left_hand", "right_hand")
+PARTS = EFFECTORS
 VISIBLE_FRACTION = 0.30
 PANEL_PX_PER_M = 1200.0
 NOISE_MARGIN = 16            # px of extra noise field, for per-frame shifted crops

@@ -14,6 +14,7 @@ import numpy as np
 
 from kagami.runtime.cameras import CameraRig
 from kagami.runtime.errors import MessageError
+from kagami.runtime.body import EFFECTORS
 
 from .panel import PanelEstimator, PanelModel
 from .smoothing import MotionGate, OneEuroFilter
@@ -21,7 +22,7 @@ from .triangulate import Triangulator
 
 log = logging.getLogger(__name__)
 
-PARTS = ("face", "left_hand", "right_hand")
+PARTS = EFFECTORS
 PRIOR_MAX_AGE_S = 0.5
 
 

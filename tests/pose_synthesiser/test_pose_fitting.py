@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from kagami.pose_synthesiser import skeleton
+from kagami.runtime import body as skeleton
 from kagami.pose_synthesiser.fabrik import FabrikSolver, fabrik_chain
 from kagami.pose_synthesiser.fitting import Fitter, _qswing, quat_to_matrix, quaternions
 from kagami.pose_synthesiser.synthesis import PoseSynthesiser

@@ -4,7 +4,7 @@ import time
 import numpy as np
 import pytest
 
-from kagami.pose_synthesiser import skeleton
+from kagami.runtime import body as skeleton
 from kagami.pose_synthesiser.relax import RelaxParams, Relaxer, body_frame
 
 SK = skeleton.load()

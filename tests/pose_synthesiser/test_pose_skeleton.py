@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from kagami.pose_synthesiser import skeleton
+from kagami.runtime import body as skeleton
 from kagami.runtime.errors import ConfigError
 
 

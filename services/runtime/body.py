@@ -1,4 +1,7 @@
-"""The skeleton model of DESIGN §4 / paper §2.2: joints, links, measured points, body radii.
+"""The body: the measured effectors and the skeleton model (docs/contracts.md, paper §2.2).
+
+One home for the body's names and shape: ``EFFECTORS`` (what the cameras measure), ``HANDS``, the
+required joints, and :class:`Skeleton` (joints, links, measured points, body radii).
 
 Loaded from ``config/skeleton.yaml`` and scaled linearly to the user's height.  Joints are held in a
 fixed order (the order of the file's ``joints`` map) so a pose is one ``(N, 3)`` float array in
@@ -23,8 +26,11 @@ log = logging.getLogger(__name__)
 #: Joints every skeleton must have (DESIGN §4).
 REQUIRED_JOINTS = ("head", "neck", "spine", "pelvis", "left_shoulder", "right_shoulder",
                    "left_elbow", "right_elbow", "left_hand", "right_hand")
-#: Measured points (the blobs), in the order the solver uses.
-POINTS = ("face", "left_hand", "right_hand")
+#: The measured effectors (the skin blobs), in the order every stage uses.
+EFFECTORS = ("face", "left_hand", "right_hand")
+#: The two hands, person's own left first.
+HANDS = ("left_hand", "right_hand")
+POINTS = EFFECTORS  # the solver's name for them
 SIDES = ("left", "right")
 
 
