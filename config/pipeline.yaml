@@ -1,4 +1,4 @@
-# The process graph of kagami (DESIGN §2), described once. The launcher (`kagami up`), the tools
+# The process graph of kagami (docs/design.md §2), described once. The launcher (`kagami up`), the tools
 # (`tap`, `status`, `graph`) and the compose file all follow this file.
 #
 # Each service: the module whose `run(node, ctx)` it runs, the host it runs on, its outputs (topic

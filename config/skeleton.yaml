@@ -1,4 +1,4 @@
-# The upper-body skeleton of DESIGN §4 and paper §2.2.
+# The upper-body skeleton of docs/design.md §4 and paper §2.2.
 #
 # World frame: right-handed, metres, +Z up, origin on the floor under the seated user's pelvis.
 # The user faces -Y (toward the cameras and the desk); the person's own LEFT is +X, RIGHT is -X.
@@ -31,7 +31,7 @@ links:
   - [left_elbow, left_hand, 0.271]
   - [right_elbow, right_hand, 0.271]
 
-# Measured points (DESIGN §4): which joint each measurement pins, and its offset from that joint in
+# Measured points (docs/design.md §4): which joint each measurement pins, and its offset from that joint in
 # the body frame (x: person's left, y: forward = the way the face looks, z: up), metres.
 measured_points:
   face:       {joint: head, offset: [0.0, 0.095, -0.01]}   # the face blob, in front of the head

@@ -1,4 +1,4 @@
-# The synthetic studio's calibrated cameras (DESIGN §4): the paper's desktop setup, about 1.3 m
+# The synthetic studio's calibrated cameras (docs/design.md §4): the paper's desktop setup, about 1.3 m
 # in front of the seated user (who faces -Y), 0.84 m baseline, looking at the chest.
 cameras:
 - name: cam0

@@ -1,4 +1,4 @@
-# The door scene (DESIGN §7): a cabinet ahead-left on the desk with a door hinged about a vertical
+# The door scene (docs/design.md §7): a cabinet ahead-left on the desk with a door hinged about a vertical
 # axis; the left hand takes the knob and opens the door along its arc to 100 degrees, reaches
 # inside, takes an object out, puts it on the desk, then closes the door.  Conventions: see tea.yaml.
 name: door

@@ -1,4 +1,4 @@
-# The handshake scene (DESIGN §7): wave to the robot (the left hand goes up out of both views), hold
+# The handshake scene (docs/design.md §7): wave to the robot (the left hand goes up out of both views), hold
 # the right hand out toward the robot's hand and shake it, cross the hands in front of the chest
 # while waiting, rub the nose (hand over the face).  Conventions: see tea.yaml.
 name: handshake

@@ -1,4 +1,4 @@
-# The tea scene (DESIGN §7): take the teapot from the shelf on the right, pour over the cup, put the
+# The tea scene (docs/design.md §7): take the teapot from the shelf on the right, pour over the cup, put the
 # teapot back, take the cup (the left hand crosses over to it), drink (hand over the face), put it
 # back.  World frame of docs/contracts.md: metres, +Z up, the performer faces -Y, own left is +X,
 # table top z = 0.72, its front edge y = -0.30.  Keys: see kagami/studio/script.py

@@ -1,4 +1,4 @@
-# The turntable scene (DESIGN §7, paper §3.3): both hands hold the marker panel (config/panel.yaml)
+# The turntable scene (docs/design.md §7, paper §3.3): both hands hold the marker panel (config/panel.yaml)
 # in front of the chest, facing the cameras, and turn it like a steering wheel by +-60 degrees
 # about its normal.  Panel keys: position (centre, metres), angle (deg about the normal, panel.yaml
 # convention), tilt (deg the normal leans back up toward the cameras).  Hands are placed in the

@@ -330,7 +330,7 @@ def world_board_pose(world: Mapping[str, Detection | None], cals: Mapping[str, I
 
 
 def write_rig(result: RigCalibration, path) -> None:
-    """Write cameras.yaml (DESIGN §4 shape, plus each camera's ``rms_px``)."""
+    """Write cameras.yaml (docs/design.md §4 shape, plus each camera's ``rms_px``)."""
     doc = result.rig.to_dict()
     for cam in doc["cameras"]:
         cam["rms_px"] = round(result.intrinsics[cam["name"]].rms_px, 4)

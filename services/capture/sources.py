@@ -1,4 +1,4 @@
-"""Frame sources of the capture service: one interface, three kinds (DESIGN §2).
+"""Frame sources of the capture service: one interface, three kinds (docs/design.md §2).
 
 A :class:`FrameSource` delivers *ticks*: the images of all cameras taken at one moment, plus the
 ground truth when the source knows it.  Sources are pure (no sockets): the service shell

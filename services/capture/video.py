@@ -2,7 +2,7 @@
 
 A video folder holds::
 
-    DIR/cameras.yaml      the rig (DESIGN §4)
+    DIR/cameras.yaml      the rig (docs/design.md §4)
     DIR/<camera>.mp4      one video per camera of cameras.yaml (or .avi, .mkv), equal frame counts,
                           each at its camera's calibrated image_size
     DIR/truth.jsonl       optional: one JSON object per line, the `truth` body plus "frame_index"

@@ -1,4 +1,4 @@
-"""The ``kagami`` command (DESIGN §6).
+"""The ``kagami`` command (docs/design.md §6).
 
     kagami up                      the whole pipeline on the synthetic studio
     kagami up --source video:DIR   ... replaying a video folder in place of the cameras

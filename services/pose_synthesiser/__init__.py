@@ -1,4 +1,4 @@
-"""kagami.pose_synthesiser: the spring-and-gravity skeleton of paper §2.2 (DESIGN §1.3).
+"""kagami.pose_synthesiser: the spring-and-gravity skeleton of paper §2.2 (docs/design.md §1.3).
 
 - :mod:`.skeleton`: config/skeleton.yaml as index arrays, scaling, the user's height estimate;
 - :mod:`.relax`: the relaxation (equations 1 and 2) with its constraints, and the final projection;

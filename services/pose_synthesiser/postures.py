@@ -1,4 +1,4 @@
-"""Finger postures the cameras cannot see, afforded by the scene (paper §3, DESIGN §1.4).
+"""Finger postures the cameras cannot see, afforded by the scene (paper §3, docs/design.md §1.4).
 
 The affordance engine names a preset per hand in ``targets.postures`` ("open", "relaxed", "grasp",
 "pinch", "handshake"); the synthesiser carries the preset name and its finger flexion angles into

@@ -4,7 +4,7 @@ Every link ``(i, j)`` of rest length ``r_ij`` is a stiff spring.  One sweep:
 
 1. gravity (equation 2): every free joint moves ``p_k += g * Δg`` (``g = (0, 0, -1)``; an elbow's
    weight leans a little outward and back, so a relaxed arm hangs slightly abducted);
-2. springs (equation 1, with the corrected signs of DESIGN §1.3): ``d = p_i - p_j``,
+2. springs (equation 1, with the corrected signs of docs/design.md §1.3): ``d = p_i - p_j``,
    ``f = d/|d| * (|d| - r_ij) * K``, ``p_i -= f*Δf``, ``p_j += f*Δf`` — all links at once (Jacobi:
    each joint takes the mean of its links' corrections, over-relaxed; torso joints are heavy);
 3. the other constraints of the same loop: a soft pull toward targets given as soft; the torso as

@@ -1,4 +1,4 @@
-"""The pose-synthesiser service shell: ``targets`` or ``effectors`` in, ``skeleton`` out (DESIGN §1.3).
+"""The pose-synthesiser service shell: ``targets`` or ``effectors`` in, ``skeleton`` out (docs/design.md §1.3).
 
 Inputs (config/pipeline.yaml): ``targets`` from the affordance engine and ``effectors`` from the
 triangulator, both latest-wins.  They are treated alike (the same ``points``; ``targets`` also

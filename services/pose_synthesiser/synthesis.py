@@ -1,4 +1,4 @@
-"""The pose synthesiser's core: measured points in, a fitted skeleton out (DESIGN §1.3).
+"""The pose synthesiser's core: measured points in, a fitted skeleton out (docs/design.md §1.3).
 
 One :meth:`PoseSynthesiser.step` per ``effectors`` or ``targets`` message:
 

@@ -23,7 +23,7 @@ from kagami.runtime.errors import ConfigError
 
 log = logging.getLogger(__name__)
 
-#: Joints every skeleton must have (DESIGN §4).
+#: Joints every skeleton must have (docs/design.md §4).
 REQUIRED_JOINTS = ("head", "neck", "spine", "pelvis", "left_shoulder", "right_shoulder",
                    "left_elbow", "right_elbow", "left_hand", "right_hand")
 #: The measured effectors (the skin blobs), in the order every stage uses.
@@ -132,7 +132,7 @@ def load(path: str | Path | None = None, height_m: float | None = None) -> Skele
                           "links [a, b, length] and measured_points {joint, offset}") from exc
     missing = [j for j in REQUIRED_JOINTS if j not in index] + [p for p in POINTS if p not in offsets]
     if missing:
-        raise ConfigError(f"{path}: the skeleton lacks {missing}; add them (DESIGN §4)")
+        raise ConfigError(f"{path}: the skeleton lacks {missing}; add them (docs/design.md §4)")
     sk = Skeleton(names=names, rest=rest, links=tuple(links), link_a=np.array(la), link_b=np.array(lb),
                   lengths=np.array(lens), offsets=offsets, body=body, height_m=ref, reference_height_m=ref)
     bad = np.abs(sk.link_errors(rest)) > 0.002

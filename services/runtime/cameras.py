@@ -1,4 +1,4 @@
-"""The camera model shared by every service (DESIGN §4): load, validate, project, undistort, rays.
+"""The camera model shared by every service (docs/design.md §4): load, validate, project, undistort, rays.
 
 Conventions: OpenCV pinhole model with distortion ``(k1, k2, p1, p2, k3)``; extrinsics map world to
 camera, ``x_cam = R @ x_world + t``; world frame in metres, +Z up.  Pixel coordinates put the centre
@@ -163,7 +163,7 @@ class Camera:
         if missing:
             raise CalibrationError(
                 f"{where}: camera {d.get('name', '?')!r} is missing {', '.join(missing)}; "
-                f"every camera needs {', '.join(_REQUIRED)} (DESIGN §4)")
+                f"every camera needs {', '.join(_REQUIRED)} (docs/design.md §4)")
         try:
             cam = cls(name=str(d["name"]), image_size=tuple(d["image_size"]), K=d["K"],
                       dist=d["dist"], R=d["R"], t=d["t"])

@@ -1,4 +1,4 @@
-"""The wire format (DESIGN §3): one message = the ZeroMQ frames ``[topic, map, *buffers]``.
+"""The wire format (docs/design.md §3): one message = the ZeroMQ frames ``[topic, map, *buffers]``.
 
 ``map`` is a msgpack map holding the envelope (``schema`` {name, version}, ``seq``, ``stamp_ns``,
 ``trace``) and the body's keys side by side.  Every numpy array in the body, at any depth, is

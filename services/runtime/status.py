@@ -1,4 +1,4 @@
-"""A service's health counters and its heartbeat body (the ``status`` message, DESIGN §3)."""
+"""A service's health counters and its heartbeat body (the ``status`` message, docs/design.md §3)."""
 from __future__ import annotations
 
 import collections

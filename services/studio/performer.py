@@ -89,7 +89,7 @@ class Skeleton:
                     for k, v in doc["body"].items()}
         except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError) as exc:
             raise ConfigError(f"{path}: cannot read the skeleton ({exc}); it needs reference_height_m, "
-                              "joints, links, measured_points and body (DESIGN §4)") from exc
+                              "joints, links, measured_points and body (docs/design.md §4)") from exc
         return cls(rest, lengths, offsets, body, scale)
 
     def length(self, a: str, b: str) -> float:

@@ -1,4 +1,4 @@
-"""Joining the views of one capture tick (DESIGN §2): pure, clocked by an explicit ``now``.
+"""Joining the views of one capture tick (docs/design.md §2): pure, clocked by an explicit ``now``.
 
 Every camera's blob tracker publishes its views (``blobs/<cam>``, ``markers/<cam>``) on its own;
 the triangulator needs them side by side.  A :class:`ViewJoiner` collects :class:`View`\\ s into

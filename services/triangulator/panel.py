@@ -1,4 +1,4 @@
-"""The marker panel's pose from its markers' corners (paper §3.3, DESIGN §1.4, config/panel.yaml).
+"""The marker panel's pose from its markers' corners (paper §3.3, docs/design.md §1.4, config/panel.yaml).
 
 The panel is a flat board carrying two ArUco markers.  Its frame: origin at the panel's centre,
 x along its long side, y "up" on its face, z the normal out of the front (marker) face; metres.

@@ -1,4 +1,4 @@
-"""N-view triangulation of 2D observations (paper §2.1, DESIGN §1.2): batched, with view rejection.
+"""N-view triangulation of 2D observations (paper §2.1, docs/design.md §1.2): batched, with view rejection.
 
 Every observation is a pixel in one camera's (distorted) image.  It is undistorted into a ray through
 that camera's centre; each 3D point is the least-squares point closest to its rays (for a point with

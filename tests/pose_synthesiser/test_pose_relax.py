@@ -60,7 +60,7 @@ def test_elbow_weight_leans_outward_and_back():
 
 
 def test_spring_signs_pull_stretched_links_together():
-    """The loop alone (no final projection) shortens stretched links: DESIGN §1.3's sign note."""
+    """The loop alone (no final projection) shortens stretched links: docs/design.md §1.3's sign note."""
     stretched = SK.rest * 1.15
     r = Relaxer(SK, RelaxParams(final_projection=False, gravity_step=0.0, max_iterations=100, settle_m=1e-7))
     res = r.solve(stretched, {IX["pelvis"]: SK.rest[IX["pelvis"]]})
