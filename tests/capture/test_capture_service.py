@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 from kagami.capture import service
-from kagami.capture.service import OPTIONS, Pacer, parse_rate
+from kagami.capture.service import OPTIONS
+from kagami.runtime import pacing
+from kagami.runtime.pacing import Pacer, parse_rate
 from kagami.capture.video import VideoFolderWriter
 from kagami.runtime.cameras import Camera, CameraRig
 from kagami.runtime.context import ServiceContext
@@ -143,7 +145,7 @@ def test_rate_max_waits_for_the_sinks_without_dropping():
 
 
 def test_rate_max_gives_up_on_a_stalled_pipeline(monkeypatch):
-    monkeypatch.setattr(service, "_POLL_S", 0.0)
+    monkeypatch.setattr(pacing, "POLL_S", 0.0)
     node = LaggingNode(lag=1, stall_after=0)
     c = ServiceContext.for_test(options={"loop": False, "rate": "max", "flow_window": 1, "flow_timeout_s": 0.05,
                                          "end_wait_s": 0.05}, rig=small_rig(), defaults=OPTIONS,
@@ -239,7 +241,7 @@ def test_real_studio_messages_match_their_schemas():
 
 
 def test_sinks_that_never_report_turn_flow_control_off(monkeypatch):
-    monkeypatch.setattr(service, "_POLL_S", 0.0)
+    monkeypatch.setattr(pacing, "POLL_S", 0.0)
     node = LaggingNode(lag=1, stall_after=-1)   # the sinks never report anything
     c = ServiceContext.for_test(options={"loop": False, "rate": "max", "start_wait_s": 0.05, "resend_s": 0.01},
                                 rig=small_rig(), defaults=OPTIONS, sink_families=["events"])
