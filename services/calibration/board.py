@@ -31,11 +31,13 @@ MIN_CORNERS = 6  # fewer corners in a view do not fix a board pose reliably
 @dataclasses.dataclass
 class Detection:
     """The board in one image: ``ids`` (N,) corner ids, ``image`` (N, 2) pixels, ``object`` (N, 3)
-    board-frame metres (z = 0)."""
+    board-frame metres (z = 0), and which ``detector`` found it (``charuco``, ``sector`` — OpenCV's
+    sector-based chessboard detector — or ``classic``: adaptive threshold + quads + sub-pixel)."""
 
     ids: np.ndarray
     image: np.ndarray
     object: np.ndarray
+    detector: str = "charuco"
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -97,21 +99,46 @@ class Board:
 
     def detect(self, image: np.ndarray) -> Detection | None:
         """Find the board in a BGR or grey image; None when it is not found (or too little of it)."""
+        return self.find(image)[0]
+
+    def find(self, image: np.ndarray) -> tuple[Detection | None, str]:
+        """The board in one image and a sentence saying which detector found it, or why none did.
+
+        A chessboard is tried with the sector-based detector first (the more accurate one) and,
+        where it fails (blur, low contrast, strong perspective in real photographs), with the
+        classic detector (adaptive threshold, normalised image) refined by ``cornerSubPix``.
+        """
         gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         if self.kind == "charuco":
-            ch_corners, ch_ids, _, _ = self.detector.detectBoard(gray)
-            if ch_ids is None or len(ch_ids) < MIN_CORNERS:
-                return None
+            ch_corners, ch_ids, _, marker_ids = self.detector.detectBoard(gray)
+            n = 0 if ch_ids is None else len(ch_ids)
+            if n < MIN_CORNERS:
+                markers = 0 if marker_ids is None else len(marker_ids)
+                return None, (f"ChArUco: {n} corner(s) from {markers} marker(s), {MIN_CORNERS} needed "
+                              "(board out of view, too small, blurred, or another dictionary?)")
             ids = ch_ids.reshape(-1).astype(np.int64)
             pts = ch_corners.reshape(-1, 2).astype(np.float64)
-        else:
-            found, pts = cv2.findChessboardCornersSB(gray, (self.cols, self.rows),
-                                                     cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_ACCURACY)
-            if not found:
-                return None
-            pts = self._canonical(gray, pts.reshape(-1, 2).astype(np.float64))
-            ids = np.arange(len(pts))
-        return Detection(ids=ids, image=pts, object=self.corners[ids])
+            return Detection(ids=ids, image=pts, object=self.corners[ids]), f"ChArUco: {n} corners"
+        pattern = (self.cols, self.rows)
+        found, pts = cv2.findChessboardCornersSB(gray, pattern,
+                                                 cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_ACCURACY)
+        detector = "sector"
+        if not found:
+            found, pts = cv2.findChessboardCorners(
+                gray, pattern, cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
+            detector = "classic"
+            if found:
+                pts = cv2.cornerSubPix(gray, pts.astype(np.float32), (11, 11), (-1, -1),
+                                       (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.01))
+        if not found:
+            contrast = float(np.percentile(gray, 95) - np.percentile(gray, 5))
+            return None, (f"chessboard {self.cols}x{self.rows}: neither the sector-based nor the classic "
+                          f"detector found the whole grid (image contrast {contrast:.0f} grey levels; the "
+                          "board must be seen whole, with every inner corner)")
+        pts = self._canonical(gray, pts.reshape(-1, 2).astype(np.float64))
+        ids = np.arange(len(pts))
+        return (Detection(ids=ids, image=pts, object=self.corners[ids], detector=detector),
+                f"chessboard: found by the {detector} detector")
 
     def _canonical(self, gray: np.ndarray, pts: np.ndarray) -> np.ndarray:
         """Chessboard corners in the order where the square between corners 0, 1, COLS, COLS+1 is

@@ -103,7 +103,8 @@ def detect_images(board: Board, cam: str, paths: list[str], progress: Progress):
         if key in dets:
             raise CalibrationError(f"{cam}: two images share the name {key!r}; names mark the moment a "
                                    "picture was taken and must be unique per camera")
-        dets[key] = board.detect(img)
+        dets[key], why = board.find(img)
+        log.info("%s %s: %s", cam, Path(path).name, why)
         progress.update(cam, i + 1, len(paths), sum(d is not None for d in dets.values()))
     return dets, size
 
@@ -205,6 +206,11 @@ def run(args) -> int:
     out = Path(args.output)
     write_rig(result, out)
     pic = report.save(result, args.residuals or out.with_suffix(".residuals.png"))
+    for cam, dets in detections.items():
+        found = [d for d in dets.values() if d is not None]
+        by = {k: sum(d.detector == k for d in found) for k in sorted({d.detector for d in found})}
+        print(f"{cam}: board found in {len(found)} of {len(dets)} picture(s)"
+              + (f" ({', '.join(f'{n} {k}' for k, n in by.items())})" if by else ""))
     print(f"{'camera':<10}{'views':>6}{'RMS px':>9}{'fx':>9}{'fy':>9}{'cx':>8}{'cy':>8}")
     for cam in result.rig:
         cal = result.intrinsics[cam.name]
