@@ -14,7 +14,7 @@
 #   KAGAMI_HOST_<SERVICE>   host other services connect to (e.g. KAGAMI_HOST_BLOB_TRACKER=gpu-box)
 #   KAGAMI_BIND_HOST        interface services bind on (0.0.0.0 in containers)
 #   KAGAMI_ENDPOINT_<FAMILY> comma-separated endpoints to connect to for a topic family
-cameras: config/cameras/studio.yaml
+cameras: cameras/studio.yaml   # relative to this file
 bind_host: 127.0.0.1
 heartbeat_s: 1.0
 
@@ -80,3 +80,10 @@ services:
       frames: {policy: latest}
       blobs: {policy: latest}
     outputs: {}
+
+  recorder:                           # `kagami up --record FILE.mcap`, `kagami record`
+    module: kagami.recorder.service
+    host: 127.0.0.1
+    role: observer                      # reads every family (queued), ends no pipeline, runs only when asked
+    status_port: 5696
+    options: {output: null, topics: null}

@@ -51,6 +51,11 @@ class ServiceSpec:
     inputs: dict
     options: dict
     replicas: str = "single"  # single | per_camera
+    role: str = "stage"  # stage | observer (reads every family, queued; ends no pipeline: the recorder)
+
+    @property
+    def observer(self) -> bool:
+        return self.role == "observer"
 
     @property
     def built(self) -> bool:
@@ -77,10 +82,12 @@ class Instance:
 class Graph:
     """The services, their topic families and endpoints, as ``config/pipeline.yaml`` describes."""
 
-    def __init__(self, doc: dict, source: str = "<memory>", root: Path | None = None):
+    def __init__(self, doc: dict, source: str = "<memory>", root: Path | None = None,
+                 folder: Path | None = None):
         validate_document("pipeline", doc, where=source, error=ConfigError)
         self.source = source
         self.root = root or project_root()
+        self.folder = folder or self.root / "config"  # relative paths in the file resolve here
         self.doc = doc
         self.heartbeat_s = float(doc.get("heartbeat_s", 1.0))
         self.default_cameras = doc.get("cameras")
@@ -95,7 +102,7 @@ class Graph:
                 inputs={f: InputSpec(f, (i or {}).get("policy", "latest"))
                         for f, i in (s.get("inputs") or {}).items()},
                 options=dict(s.get("options") or {}),
-                replicas=s.get("replicas", "single"))
+                replicas=s.get("replicas", "single"), role=s.get("role", "stage"))
         self._publisher_of: dict[str, ServiceSpec] = {}
         for spec in self.services.values():
             for family in spec.outputs:
@@ -103,6 +110,10 @@ class Graph:
                     raise ConfigError(f"{source}: topic family {family!r} has two publishers "
                                       f"({self._publisher_of[family].name} and {spec.name}); each topic has one")
                 self._publisher_of[family] = spec
+        for name, spec in self.services.items():
+            if spec.observer:  # an observer reads every family, losslessly
+                self.services[name] = dataclasses.replace(spec, inputs={
+                    f: InputSpec(f, "queue") for f in self._publisher_of})
         for spec in self.services.values():
             for family in spec.inputs:
                 if family not in self._publisher_of:
@@ -119,7 +130,7 @@ class Graph:
             doc = yaml.safe_load(path.read_text())
         except yaml.YAMLError as exc:
             raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
-        return cls(doc, source=str(path), root=root)
+        return cls(doc, source=str(path), root=root, folder=path.parent)
 
     # --- lookups ----------------------------------------------------------------------------
     def service(self, name: str) -> ServiceSpec:
@@ -207,7 +218,9 @@ class Graph:
 
     def sink_families(self, running: list[str]) -> list[str]:
         """Per-tick families published by running services (not sources) that no running service
-        reads: how far these have got is how far the pipeline has got."""
+        reads: how far these have got is how far the pipeline has got.  Observers (the recorder)
+        read everything but end nothing: they are left out."""
+        running = [name for name in running if not self.service(name).observer]
         read = {f for name in running for f in self.service(name).inputs}
         out = []
         for name in running:
@@ -218,6 +231,8 @@ class Graph:
         return out
 
     def resolve_path(self, path: str | Path) -> Path:
+        """A path written in the graph file: relative ones resolve against the file's own folder,
+        so a copied graph keeps working."""
         p = Path(path)
-        return p if p.is_absolute() else (self.root / p)
+        return p if p.is_absolute() else (self.folder / p)
 

@@ -66,3 +66,16 @@ def test_unknown_option_is_refused_naming_the_known_ones():
     with pytest.raises(ConfigError, match=r"unknown option 'sped'.*known options: speed"):
         resolve_options("capture", {"speed": 1}, {"sped": 2})
     assert resolve_options("capture", {"speed": 1, "x": 0}, {"speed": 2}) == {"speed": 2, "x": 0}
+
+
+def test_a_copied_graph_finds_its_cameras_beside_it(tmp_path):
+    """Relative paths in pipeline.yaml resolve against the file's own folder, not the repository."""
+    import shutil
+
+    from kagami.runtime.paths import config_dir
+    (tmp_path / "cameras").mkdir()
+    shutil.copy(config_dir() / "cameras" / "studio.yaml", tmp_path / "cameras" / "mine.yaml")
+    text = (config_dir() / "pipeline.yaml").read_text()
+    (tmp_path / "pipeline.yaml").write_text(text.replace("cameras: cameras/studio.yaml", "cameras: cameras/mine.yaml"))
+    g = Graph.load(tmp_path / "pipeline.yaml")
+    assert g.resolve_path(g.default_cameras) == tmp_path / "cameras" / "mine.yaml"

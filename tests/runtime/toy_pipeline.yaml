@@ -1,5 +1,5 @@
 # A two-stage graph of toy services for the runtime's process-level tests.
-cameras: config/cameras/studio.yaml
+cameras: ../../config/cameras/studio.yaml
 heartbeat_s: 0.25
 services:
   ticker:
