@@ -21,6 +21,7 @@ import yaml
 
 from kagami.runtime.errors import KagamiError
 from kagami.runtime.logs import setup_logging
+from kagami.runtime.options import parse_assignments
 
 log = logging.getLogger("kagami")
 
@@ -60,21 +61,10 @@ def _call_tool(verb: str, name: str, argv: list[str]) -> int:
 
 def _parse_set(items: list[str], services: list[str]) -> dict[str, dict]:
     """``--set service.key=value`` (value read as YAML) -> {service: {key: value}}."""
-    out: dict[str, dict] = {}
-    for item in items:
-        if "=" not in item or "." not in item.split("=", 1)[0]:
-            raise KagamiError(f"--set {item!r}: expected SERVICE.KEY=VALUE, e.g. --set blob-tracker.markers=false")
-        lhs, value = item.split("=", 1)
-        service, key = lhs.split(".", 1)
+    out = parse_assignments(items, "--set", scoped=True)
+    for service in out:
         if service not in services:
-            raise KagamiError(f"--set {item!r}: no service {service!r}; services: {', '.join(services)}")
-        try:
-            parsed = yaml.safe_load(value)
-            json.dumps(parsed)
-        except (yaml.YAMLError, TypeError, ValueError) as exc:
-            raise KagamiError(f"--set {item!r}: {value!r} is not a plain YAML value (number, string, "
-                              f"true/false, list or map): {exc}") from None
-        out.setdefault(service, {})[key] = parsed
+            raise KagamiError(f"--set {service}.…: no service {service!r}; services: {', '.join(services)}")
     return out
 
 
