@@ -17,6 +17,7 @@
 cameras: cameras/studio.yaml   # relative to this file
 bind_host: 127.0.0.1
 heartbeat_s: 1.0
+liveness_s: 10.0   # a service silent this long (stopped, deadlocked) is killed and restarted by `kagami up`
 
 services:
   capture:

@@ -6,6 +6,12 @@ config, missing camera file) and stops the pipeline with that error.  A source t
 video folder at its end) ends the pipeline with exit code 0.  SIGINT/SIGTERM stop everything within
 5 s: SIGTERM to every child, then SIGKILL to what is left; children also get SIGTERM from the kernel
 if this process dies (PR_SET_PDEATHSIG), so no orphan survives.
+
+Liveness (the zguide's pattern): a running service whose heartbeat has been silent for the graph's
+``liveness_s`` (SIGSTOPped, deadlocked, stuck in a call) is shown as ``stalled`` after three
+heartbeat periods and, past ``liveness_s``, killed and restarted like a crashed one (counted in its
+restarts and in ``hangs``). A service that comes back by itself before then (SIGCONT) just
+recovers. A service that has not yet sent its first heartbeat gets ``STARTUP_GRACE_S`` more.
 """
 from __future__ import annotations
 
@@ -34,6 +40,7 @@ BACKOFF_START_S = 0.2
 BACKOFF_MAX_S = 5.0
 STABLE_AFTER_S = 10.0
 TERM_GRACE_S = 3.0
+STARTUP_GRACE_S = 20.0  # importing OpenCV/pyrender on a busy machine can take this long
 FATAL_EXIT = 2
 
 
@@ -60,6 +67,7 @@ class Child:
     state: str = "starting"
     exit_code: int | None = None
     log_path: Path | None = None
+    hangs: int = 0
 
     @property
     def name(self) -> str:
@@ -185,6 +193,30 @@ class Supervisor:
             if c.state in ("running", "restarting", "starting"):
                 c.state = "stopped"
 
+    def _kill_hung(self, now: float) -> None:
+        """SIGKILL a running child silent for ``liveness_s``; ``_reap`` then restarts it."""
+        for c in self.children:
+            if c.state != "running" or c.proc is None or c.proc.poll() is not None:
+                continue
+            last = self.heartbeat_at.get(c.name)
+            if last is None or last < c.started_at:  # nothing from this run of it yet
+                silent, limit = now - c.started_at, self.graph.liveness_s + STARTUP_GRACE_S
+            else:
+                silent, limit = now - last, self.graph.liveness_s
+            if silent < limit:
+                continue
+            c.hangs += 1
+            log.warning("%s sent no heartbeat for %.1f s (liveness_s %.1f): it is hung (stopped or "
+                        "deadlocked); killing and restarting it", c.name, silent, self.graph.liveness_s)
+            try:
+                os.killpg(c.proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            try:
+                c.proc.wait(timeout=2)
+            except subprocess.TimeoutExpired:
+                log.error("%s (pid %d) could not be killed", c.name, c.proc.pid)
+
     # --- heartbeats -------------------------------------------------------------------------
     def _read_heartbeats(self, sub: Subscriber) -> None:
         while True:
@@ -211,7 +243,7 @@ class Supervisor:
             if state == "restarting":
                 state = f"restart in {max(0.0, c.next_start - now):.1f}s"
             out.append({"service": c.name, "state": state, "pid": c.proc.pid if c.proc else None,
-                        "restarts": c.restarts, **{k: hb.get(k) for k in (
+                        "restarts": c.restarts, "hangs": c.hangs, **{k: hb.get(k) for k in (
                             "rate_in_hz", "rate_out_hz", "dropped", "malformed", "proc_ms_p50",
                             "latency_ms_p50", "counters", "last_error")}})
         return out
@@ -240,6 +272,7 @@ class Supervisor:
                         self._start(c)
                 if sub.wait(0.1):
                     self._read_heartbeats(sub)
+                self._kill_hung(time.monotonic())
                 if self.duration_s is not None and now - t0 >= self.duration_s:
                     self._finish(0, f"--duration {self.duration_s:g} s reached")
                 if now >= next_draw:

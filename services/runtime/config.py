@@ -90,6 +90,8 @@ class Graph:
         self.folder = folder or self.root / "config"  # relative paths in the file resolve here
         self.doc = doc
         self.heartbeat_s = float(doc.get("heartbeat_s", 1.0))
+        # a running service silent this long is hung (stopped, deadlocked): the supervisor restarts it
+        self.liveness_s = float(doc.get("liveness_s", 10.0))
         self.default_cameras = doc.get("cameras")
         self.services: dict[str, ServiceSpec] = {}
         for name, s in doc["services"].items():
