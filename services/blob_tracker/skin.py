@@ -25,6 +25,7 @@ import numpy as np
 import yaml
 
 from .errors import SkinModelError
+from kagami.runtime.yamlfile import load_yaml
 
 log = logging.getLogger(__name__)
 
@@ -229,11 +230,6 @@ class SkinModel:
     @classmethod
     def load(cls, path: str | Path) -> "SkinModel":
         path = Path(path)
-        if not path.is_file():
-            raise SkinModelError(f"{path}: skin model not found; write one with `kagami calibrate skin "
-                                 f"-o {path}` or use skin_model: auto")
-        try:
-            doc = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as exc:
-            raise SkinModelError(f"{path}: not valid YAML ({exc})") from exc
+        doc = load_yaml(path, "skin model", error=SkinModelError,
+                        hint=f"write one with `kagami calibrate skin -o {path}` or use skin_model: auto")
         return cls.from_dict(doc, where=str(path))

@@ -17,9 +17,9 @@ import logging
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from kagami.runtime.errors import ConfigError
+from .yamlfile import load_yaml
 
 log = logging.getLogger(__name__)
 
@@ -109,10 +109,7 @@ class Skeleton:
 def load(path: str | Path | None = None, height_m: float | None = None) -> Skeleton:
     """Load a skeleton file (default ``config/skeleton.yaml``), scaled to ``height_m`` if given."""
     path = Path(path) if path is not None else default_path()
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise ConfigError(f"{path}: cannot read the skeleton ({exc}); check the file exists and is YAML") from exc
+    doc = load_yaml(path, "the skeleton", required=("reference_height_m", "joints", "links", "measured_points"))
     try:
         ref = float(doc["reference_height_m"])
         names = tuple(doc["joints"])

@@ -27,6 +27,7 @@ import numpy as np
 import yaml
 
 from .errors import CalibrationError
+from .yamlfile import load_yaml
 
 log = logging.getLogger(__name__)
 
@@ -237,11 +238,6 @@ class CameraRig:
     def load(cls, path: str | Path) -> "CameraRig":
         """Load and validate a cameras YAML file (raises CalibrationError naming the file)."""
         path = Path(path)
-        if not path.is_file():
-            raise CalibrationError(f"{path}: camera calibration file not found; run `kagami calibrate` "
-                                   "or point --cameras at a cameras.yaml")
-        try:
-            doc = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as exc:
-            raise CalibrationError(f"{path}: not valid YAML: {exc}") from exc
+        doc = load_yaml(path, "camera calibration file", error=CalibrationError,
+                        hint="run `kagami calibrate cameras` or point --cameras at a cameras.yaml")
         return cls.from_dict(doc, source=str(path))

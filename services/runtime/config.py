@@ -12,11 +12,11 @@ import importlib.util
 import os
 from pathlib import Path
 
-import yaml
 
 from .errors import ConfigError
 from .paths import project_root
 from .schemas import validate_document
+from .yamlfile import load_yaml
 
 REPLICA_PORT_STRIDE = 100
 STATUS_FAMILY = "status"
@@ -126,12 +126,7 @@ class Graph:
     def load(cls, path: str | Path | None = None) -> "Graph":
         root = project_root()
         path = Path(path) if path else root / "config" / "pipeline.yaml"
-        if not path.is_file():
-            raise ConfigError(f"{path}: pipeline file not found")
-        try:
-            doc = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+        doc = load_yaml(path, "the pipeline file", required=("services",))
         return cls(doc, source=str(path), root=root, folder=path.parent)
 
     # --- lookups ----------------------------------------------------------------------------

@@ -23,8 +23,8 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import yaml
 
+from kagami.runtime.panel import PanelModel
 from kagami.runtime.cameras import Camera, CameraRig
 from kagami.runtime.errors import ConfigError
 from kagami.runtime.paths import config_dir
@@ -34,6 +34,7 @@ from .draw import LABELS, ViewRenderer, body_primitives
 from .draw_room import RoomView, render_room
 from .performer import Performer, Skeleton
 from .script import Script
+from kagami.runtime.yamlfile import load_yaml
 
 log = logging.getLogger(__name__)
 
@@ -67,38 +68,16 @@ class Frame:
 def load_scene(path: str | Path | None = None) -> dict:
     """The studio's look (``config/studio/scene.yaml``)."""
     path = Path(path) if path else config_dir() / "studio" / "scene.yaml"
-    try:
-        doc = yaml.safe_load(path.read_text())
-        for key in ("light", "sensor", "performer", "room"):
-            doc[key]
-    except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
-        raise ConfigError(f"{path}: cannot read the studio scene ({exc}); it needs light, sensor, "
-                          "performer and room") from exc
-    return doc
+    return load_yaml(path, "the studio's look", required=("light", "sensor", "performer", "room"))
 
 
 def load_panel(path: str | Path | None = None) -> dict:
-    """config/panel.yaml with a rendered texture: {size, markers: [{id, center, side}], texture,
-    dictionary}."""
-    path = Path(path) if path else config_dir() / "panel.yaml"
-    try:
-        doc = yaml.safe_load(path.read_text())
-        width, height = (float(v) for v in doc["size"])
-        dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, doc["dictionary"]))
-        tw, th = round(width * PANEL_PX_PER_M), round(height * PANEL_PX_PER_M)
-        tex = np.full((th, tw), 235, np.uint8)
-        for m in doc["markers"]:
-            side = round(float(m["side"]) * PANEL_PX_PER_M)
-            img = cv2.aruco.generateImageMarker(dictionary, int(m["id"]), side)
-            img = np.where(img > 127, 235, 25).astype(np.uint8)
-            c0 = round((float(m["center"][0]) - m["side"] / 2 + width / 2) * PANEL_PX_PER_M)
-            r0 = round((height / 2 - float(m["center"][1]) - m["side"] / 2) * PANEL_PX_PER_M)
-            tex[r0:r0 + side, c0:c0 + side] = img
-    except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError, AttributeError) as exc:
-        raise ConfigError(f"{path}: cannot build the marker panel ({exc}); it needs dictionary, "
-                          "size [w, h] and markers [{id, center, side}]") from exc
-    return {"size": (width, height), "markers": doc["markers"],
-            "texture": cv2.cvtColor(tex, cv2.COLOR_GRAY2BGR)}
+    """The marker panel (:class:`kagami.runtime.panel.PanelModel`) with its drawn texture:
+    {size, markers: [{id, center, side}], texture}."""
+    model = PanelModel.load(path)
+    markers = [{"id": i, "center": [float(c[:, 0].mean()), float(c[:, 1].mean())], "side": model.sides[i]}
+               for i, c in model.corners.items()]
+    return {"size": model.size, "markers": markers, "texture": model.texture(PANEL_PX_PER_M)}
 
 
 def _room_view(cam: Camera, scene: dict) -> RoomView:
@@ -115,7 +94,7 @@ class Studio:
 
     Args:
         rig: the virtual cameras (any number, any sizes).
-        scenario: one of :data:`SCENARIOS` (or any script in config/studio/).
+        scenario: one of :data:`SCENARIOS` (or any scene file in config/scenes/).
         seed: seeds the idle sway and the sensor noise.
         fps: frames per second of the script clock.
         height_m: performer height (default: scene.yaml's, the skeleton's reference 1.70 m).
@@ -136,9 +115,9 @@ class Studio:
         self.rig, self.scenario, self.seed, self.fps = rig, str(scenario), seed, fps
         if self.scenario not in SCENARIOS and not (
                 re.fullmatch(r"[A-Za-z0-9_-]+", self.scenario)
-                and (config_dir() / "studio" / f"{self.scenario}.yaml").is_file()):
+                and (config_dir() / "scenes" / f"{self.scenario}.yaml").is_file()):
             raise ConfigError(f"unknown studio scenario {scenario!r}; pick one of {', '.join(SCENARIOS)} "
-                              "(or add config/studio/<name>.yaml)")
+                              "(or add a scene file config/scenes/<name>.yaml)")
         self.scene = load_scene()
         look = self.scene["performer"]
         self.skeleton = Skeleton.load(height_m or look.get("height_m"))

@@ -16,7 +16,8 @@ Two estimators:
 
 Measured (tests/triangulator/test_panel.py, studio rig, 2 cameras, 0.3 px corner noise, 100 poses
 turned ±90° and tilted 10-40°): triangulate + Kabsch 0.18° mean / 0.42° p95 angle error and 0.3 mm
-position error; PnP fused 0.24° / 0.56° and 2.2 mm.  Hence the default.  The angle about the normal follows config/panel.yaml:
+position error; PnP fused 0.24° / 0.56° and 2.2 mm.  Hence the default.  The angle about the
+normal follows config/panel.yaml:
 counter-clockwise about the normal n, from h = normalise(Z_world × n) to the panel's x axis (h = world
 +X projected onto the panel when n is near vertical).
 """
@@ -24,52 +25,18 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-from pathlib import Path
 from typing import Mapping, Sequence
 
 import cv2
 import numpy as np
-import yaml
 
 from kagami.runtime.cameras import Camera
 from kagami.runtime.errors import ConfigError, MessageError
+from kagami.runtime.panel import PanelModel
 
 from .triangulate import Triangulator
 
 log = logging.getLogger(__name__)
-
-
-@dataclasses.dataclass
-class PanelModel:
-    """The panel's geometry: marker id -> (4, 3) corners in the panel frame (ArUco order TL TR BR BL)."""
-
-    dictionary: str
-    size: tuple[float, float]
-    corners: dict[int, np.ndarray]
-
-    @classmethod
-    def from_dict(cls, doc: Mapping, where: str = "panel") -> "PanelModel":
-        try:
-            corners = {}
-            for m in doc["markers"]:
-                cx, cy = (float(v) for v in m["center"])
-                h = float(m["side"]) / 2
-                corners[int(m["id"])] = np.array([[cx - h, cy + h, 0], [cx + h, cy + h, 0],
-                                                  [cx + h, cy - h, 0], [cx - h, cy - h, 0]])
-            return cls(dictionary=str(doc.get("dictionary", "DICT_4X4_50")),
-                       size=tuple(float(v) for v in doc.get("size", (0.0, 0.0))), corners=corners)
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ConfigError(f"{where}: malformed panel definition ({exc}); it needs markers: "
-                              "[{id, center: [x, y], side}] (see config/panel.yaml)") from exc
-
-    @classmethod
-    def load(cls, path: str | Path) -> "PanelModel":
-        path = Path(path)
-        try:
-            doc = yaml.safe_load(path.read_text())
-        except (OSError, yaml.YAMLError) as exc:
-            raise ConfigError(f"{path}: cannot read the panel definition: {exc}") from exc
-        return cls.from_dict(doc, where=str(path))
 
 
 @dataclasses.dataclass
