@@ -170,9 +170,9 @@ def _pct(values: list[float], q: float) -> float:
 
 
 # --- status ---------------------------------------------------------------------------------
-def collect_status(graph: Graph, cameras: list[str], wait_s: float) -> dict[str, dict]:
-    """Latest heartbeat per instance heard within ``wait_s`` seconds."""
-    endpoints = graph.status_endpoints(cameras)
+def collect_status(graph: Graph, cameras: list[str], wait_s: float, only: str | None = None) -> dict[str, dict]:
+    """Latest heartbeat per instance (or only the instance ``only``) heard within ``wait_s`` seconds."""
+    endpoints = {k: v for k, v in graph.status_endpoints(cameras).items() if only is None or k == only}
     sub = Subscriber(list(endpoints.values()), ["status/"])
     seen: dict[str, dict] = {}
     deadline = time.monotonic() + wait_s
@@ -196,6 +196,14 @@ def cmd_status(args) -> int:
     from kagami.launch.table import render_table
 
     graph, cameras = _graph_and_cameras(args)
+    if args.service:  # one instance, for a healthcheck: exit 0 only if it beats and is running
+        if args.service not in graph.status_endpoints(cameras):
+            raise KagamiError(f"kagami status --service {args.service!r}: no such instance; "
+                              f"instances: {', '.join(graph.status_endpoints(cameras))}")
+        hb = collect_status(graph, cameras, args.wait, only=args.service).get(args.service)
+        state = hb.get("state", "?") if hb else "down"
+        print(f"{args.service}: {state}")
+        return 0 if state == "running" else 1
     while True:
         seen = collect_status(graph, cameras, args.wait)
         rows = []
@@ -261,6 +269,7 @@ def add_parsers(sub) -> None:
     st.add_argument("--wait", type=float, default=2.5, help="listen this long for heartbeats (s)")
     st.add_argument("--watch", action="store_true", help="refresh until Ctrl-C")
     st.add_argument("--json", action="store_true")
+    st.add_argument("--service", metavar="INSTANCE", help="only this instance: exit 0 if it beats and runs (a healthcheck)")
     st.set_defaults(func=cmd_status)
     common(st)
 

@@ -149,10 +149,11 @@ def build_parser() -> argparse.ArgumentParser:
     rs.add_argument("rest", nargs=argparse.REMAINDER)
     rs.set_defaults(func=lambda a: __import__("kagami.runtime.service_main", fromlist=["main"]).main(a.rest))
 
-    from . import accuracy, inspect as inspect_cmds
+    from . import accuracy, compose, inspect as inspect_cmds
 
     inspect_cmds.add_parsers(sub)
     accuracy.add_parser(sub)
+    compose.add_parser(sub)
 
     for verb, names in TOOLS.items():
         tp = sub.add_parser(verb, help=f"{verb}: {' | '.join(names)}", add_help=False)
