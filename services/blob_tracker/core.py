@@ -26,6 +26,7 @@ import numpy as np
 from .background import BackgroundModel
 from .errors import FrameError
 from .markers import MarkerDetector
+from .options import tracker_defaults
 from .segment import Segmenter
 from .seeding import dominant_skin
 from .skin import SkinModel
@@ -36,24 +37,7 @@ log = logging.getLogger(__name__)
 _K3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
 _K5 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
 
-DEFAULTS = {
-    "scale": 0.5,            # working resolution of the segmentation
-    "min_area_px": 120,      # smallest blob, full-res pixels
-    "max_candidates": 6,     # largest blobs considered per frame
-    "refine": True,          # full-res centroid refinement inside each blob's box
-    "bg_threshold": 22.0,    # background colour distance (grey levels)
-    "bg_rate": 0.02,         # background update rate per frame
-    "seed_after": 5,         # frames of a stable face before the skin model is seeded (auto)
-    "refresh_every": 15,     # frames between skin-model refreshes (0: never)
-    "refresh_rate": 0.05,    # blend rate of a refresh
-    "skin_threshold": 0.5,   # skin probability threshold of the learned model
-    "share_skin": True,      # cameras of one process share the first learned skin model
-    "lost_after": 8,         # frames missing before a label is re-acquired from priors
-    "markers": True,         # detect ArUco markers in the same pass
-    "marker_idle_every": 2,  # full-frame marker search period (frames) while none is seen
-    "marker_full_every": 15, # full-frame search period while markers are followed in a region
-    "marker_dictionary": "DICT_4X4_50",
-}
+DEFAULTS = tracker_defaults()   # the per-camera fields of :class:`~kagami.blob_tracker.options.Options`
 
 
 def check_frame(image, camera) -> np.ndarray:
@@ -137,6 +121,13 @@ class CameraTracker:
         self.last_seg = seg
         return {"blobs": blobs, "missing": [lab for lab in LABELS if blobs[lab] is None],
                 "candidates": len(seg.candidates), "markers": marks}
+
+    def face_search_summary(self) -> str:
+        """What this camera has tried to find the face (for the no-face report)."""
+        prior = self.tracker.prior_uv
+        return (f"looked near the calibrated rest-pose face position "
+                f"({prior[0]:.0f}, {prior[1]:.0f}) px with the {self.seeding} skin model "
+                f"({len(self.last_seg.candidates) if self.last_seg else 0} skin blobs in the last frame)")
 
     def adopt(self, donor: SkinModel, name: str = "?") -> None:
         """Take another camera's learned skin model as this camera's (start-up shortcut: a side view

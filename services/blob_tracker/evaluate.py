@@ -23,6 +23,7 @@ import time
 import cv2
 import numpy as np
 
+from .agreement import HandAgreement
 from .core import CameraTracker, share_skin
 from .skin import PERMISSIVE_HI, PERMISSIVE_LO
 from .tracker import LABELS
@@ -99,6 +100,7 @@ def run_scenario(studio, rig, scenario: str, frames=None, options: dict | None =
         shots_at: frame indices at which to keep (camera, image, blobs) for pictures.
     """
     trackers = {cam.name: CameraTracker(cam, dict(options or {}, markers=False)) for cam in rig}
+    agree = HandAgreement() if next(iter(trackers.values())).o["agree_hands"] else None
     stats = {lab: LabelStats() for lab in LABELS}
     t_ms, b_ms = [], []
     stage = {k: [] for k in ("segment", "track", "update")}
@@ -117,6 +119,8 @@ def run_scenario(studio, rig, scenario: str, frames=None, options: dict | None =
                 share_skin(trackers)
             t0 = time.perf_counter()
             out = tr.step(img)
+            if agree is not None:
+                agree.check(name, i, out["blobs"], trackers)
             t_ms.append((time.perf_counter() - t0) * 1e3)
             for k in stage:
                 stage[k].append(tr.timing_ms[k])

@@ -45,6 +45,8 @@ def resolve(tracks: list, members: list[int], seg: Segmentation, cand, gray) -> 
             f = appearance.locate(gray, tr.template, tr.predict(), 0.5 * float(max(tr.size)) + 8)
             if f is not None and _label_at(seg, f[0]) != cand.index:
                 f = None        # a match must lie on the shared blob
+            if f is not None and t != FACE and _nearer_another_hand(tracks, members, t, f[0]):
+                f = None        # it found the other hand (hands look alike): not this one
         found[t] = f
     placed = []
     for t in members:                 # two hands matched at one place: neither is trusted
@@ -96,6 +98,13 @@ def resolve(tracks: list, members: list[int], seg: Segmentation, cand, gray) -> 
         out[tr.label] = report(est, tr.area, box, cand.orientation_rad, conf, tr.track_id, partners,
                                 source)
     return out
+
+
+def _nearer_another_hand(tracks: list, members: list[int], t: int, p: np.ndarray) -> bool:
+    """The point ``p`` lies nearer another merged hand's prediction than hand ``t``'s own."""
+    own = float(np.linalg.norm(p - tracks[t].predict()))
+    return any(float(np.linalg.norm(p - tracks[j].predict())) < own
+               for j in members if j not in (t, FACE))
 
 
 def _remainder(seg: Segmentation, index: int, placed: list, min_area: float) -> np.ndarray | None:

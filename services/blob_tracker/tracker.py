@@ -62,6 +62,8 @@ class Track:
     merged_frames: int = 0
     hidden: int = 0
     frames_tracked: int = 0
+    settled: int = 0          # frames seen apart since it last shared a blob with the other hand,
+    #                           was re-acquired or came back from missing (identity less sure)
     template: appearance.Template | None = None
 
     def lost(self, lost_after: int) -> bool:
@@ -110,6 +112,18 @@ class LabelTracker:
         self._frame = 0
         self.crossed_limit = int(crossed_limit)
         self.assigned: list[int] = [-1, -1, -1]   # candidate index per track this frame
+
+    def settled(self) -> int:
+        """Frames both hands have been followed apart (see :attr:`Track.settled`)."""
+        return min(self.tracks[LEFT].settled, self.tracks[RIGHT].settled)
+
+    def swap_hands(self) -> None:
+        """Exchange the hand labels (another view says they are swapped); both count as unsettled."""
+        left, right = self.tracks[LEFT], self.tracks[RIGHT]
+        left.label, right.label = "right_hand", "left_hand"
+        self.tracks[LEFT], self.tracks[RIGHT] = right, left
+        left.settled = right.settled = 0
+        self._crossed = 0
 
     def reset(self) -> None:
         """Forget every track (labels are re-acquired from the priors; track ids keep counting)."""
@@ -270,9 +284,14 @@ class LabelTracker:
                 self._next_id += 1
                 tr.vel = np.zeros(2)
                 tr.frames_tracked = 0
+            if was_lost or tr.missing:
+                tr.settled = 0
             if partners:
                 groups.setdefault(k, []).append(t)
+                if any(j != FACE and j != t and choice[j] == k for j in range(3)):
+                    tr.settled = 0
             else:
+                tr.settled += 1
                 new = cand.centroid.astype(float)
                 if not was_lost:
                     tr.vel = 0.5 * tr.vel + 0.5 * (new - tr.pos) if tr.missing == 0 and not tr.merged \
@@ -297,9 +316,7 @@ class LabelTracker:
         for k, members in groups.items():
             out.update(resolve(self.tracks, members, seg, seg.candidates[k], gray.get()))
         if self._crossed_too_long():
-            left, right = self.tracks[LEFT], self.tracks[RIGHT]
-            left.label, right.label = "right_hand", "left_hand"
-            self.tracks[LEFT], self.tracks[RIGHT] = right, left
+            self.swap_hands()
             out["left_hand"], out["right_hand"] = out["right_hand"], out["left_hand"]
             log.info("hands held crossed for %d frames: labels corrected by the side of the body",
                      self.crossed_limit)

@@ -1,0 +1,114 @@
+"""Hand labels that agree across the cameras of one process (the crossing check, made robust).
+
+In one view two hands that cross, touch or hide one another share a blob, and when they part the
+view alone cannot always say which is which: the appearance templates that place them inside the
+merge lose their grip on compressed video (MPEG/JPEG blocks flatten the shading they match), and a
+hidden hand's constant-velocity prediction drifts.  Another calibrated camera that saw the hands
+apart all along can: the left hand of view A and the left hand of view B are rays that (nearly)
+meet in the world, the left of A and the right of B do not.
+
+:class:`HandAgreement` keeps each camera's latest hand reports per tick.  When a camera reports
+both hands cleanly (``source == "blob"``) and another camera did too on the same tick, the two
+pairings are compared by the closest distance between their rays (metres): if the swapped
+pairing is clearly the consistent one for ``confirm`` ticks in a row, the camera whose hand
+labels are the less settled (fewer frames since its hands last shared a blob or were
+re-acquired, :attr:`~kagami.blob_tracker.tracker.Track.settled`) has its hand labels swapped.
+Equal settledness decides nothing (two cameras cannot outvote each other); neither does a pair
+of views where both pairings fit (the hands on one epipolar plane).
+"""
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+HANDS = ("left_hand", "right_hand")
+
+
+def ray_gap(cam_a, px_a: np.ndarray, cam_b, px_b: np.ndarray) -> np.ndarray:
+    """(K,) closest distance (metres) between the rays of pixels ``px_a`` (K, 2) of ``cam_a`` and
+    ``px_b`` (K, 2) of ``cam_b``, where both run forward; inf where they do not meet in front."""
+    oa, da = cam_a.rays(np.asarray(px_a, float).reshape(-1, 2))
+    ob, db = cam_b.rays(np.asarray(px_b, float).reshape(-1, 2))
+    n = np.cross(da, db)
+    nn = np.linalg.norm(n, axis=1)
+    w = ob - oa
+    with np.errstate(divide="ignore", invalid="ignore"):
+        gap = np.abs(np.sum(w * n, axis=1)) / nn
+        # ray parameters of the closest points (both must be in front of their camera)
+        ta = np.sum(np.cross(w, db) * n, axis=1) / nn**2
+        tb = np.sum(np.cross(w, da) * n, axis=1) / nn**2
+    ok = np.isfinite(gap) & (ta > 0) & (tb > 0)
+    return np.where(ok, gap, np.inf)
+
+
+class HandAgreement:
+    """Cross-camera hand-label check for the trackers of one process.
+
+    Args:
+        min_gap_m: the straight pairing's summed ray gap must exceed this (metres) before a swap is
+            considered (below it both pairings may fit).
+        ratio: the swapped pairing must be below ``ratio`` x the straight one.
+        confirm: consecutive ticks the swap must be the better pairing.
+        min_settled: the camera kept must have held both hands apart this many frames.
+    """
+
+    def __init__(self, min_gap_m: float = 0.04, ratio: float = 0.35, confirm: int = 3,
+                 min_settled: int = 15):
+        self.min_gap_m, self.ratio = float(min_gap_m), float(ratio)
+        self.confirm, self.min_settled = int(confirm), int(min_settled)
+        self.latest: dict[str, tuple[int, np.ndarray]] = {}    # camera -> (tick, (2, 2) hand px)
+        self._votes: dict[tuple[str, str], int] = {}
+        self.swaps = 0
+
+    def check(self, name: str, tick: int, blobs: dict, trackers: dict) -> bool:
+        """Record camera ``name``'s reports of ``tick`` and swap a camera's hands if they disagree.
+
+        Args:
+            blobs: label -> report (``blobs`` of :meth:`CameraTracker.step`); swapped in place when
+                it is this camera that is corrected.
+            trackers: camera name -> :class:`~kagami.blob_tracker.core.CameraTracker`.
+        Returns:
+            True when this camera's labels were swapped (its ``blobs`` now say so).
+        """
+        clean = [blobs.get(h) is not None and blobs[h].get("source") == "blob" for h in HANDS]
+        if not all(clean):
+            self.latest.pop(name, None)
+            return False
+        px = np.array([blobs[h]["centroid"] for h in HANDS], float)
+        self.latest[name] = (tick, px)
+        swapped_here = False
+        for other, (t_other, px_other) in list(self.latest.items()):
+            if other == name or t_other != tick or other not in trackers:
+                continue
+            key = tuple(sorted((name, other)))
+            cam_a, cam_b = trackers[name].camera, trackers[other].camera
+            straight = ray_gap(cam_a, px, cam_b, px_other).sum()
+            crossed = ray_gap(cam_a, px, cam_b, px_other[::-1]).sum()
+            if not (straight > self.min_gap_m and crossed < self.ratio * straight):
+                self._votes[key] = 0
+                continue
+            self._votes[key] = self._votes.get(key, 0) + 1
+            if self._votes[key] < self.confirm:
+                continue
+            self._votes[key] = 0
+            s_here, s_other = trackers[name].tracker.settled(), trackers[other].tracker.settled()
+            if max(s_here, s_other) < self.min_settled or s_here == s_other:
+                continue
+            loser = name if s_here < s_other else other
+            trackers[loser].tracker.swap_hands()
+            self.swaps += 1
+            log.info("%s: hand labels disagreed with %s (ray gaps %.3f m as labelled, %.3f m swapped); "
+                     "%s's hand labels swapped (settled %d vs %d frames)", name, other, straight,
+                     crossed, loser, min(s_here, s_other), max(s_here, s_other))
+            if loser == name:
+                blobs["left_hand"], blobs["right_hand"] = blobs["right_hand"], blobs["left_hand"]
+                px = px[::-1].copy()
+                self.latest[name] = (tick, px)
+                swapped_here = True
+            else:
+                t_o, p_o = self.latest[other]
+                self.latest[other] = (t_o, p_o[::-1].copy())
+        return swapped_here
