@@ -36,7 +36,7 @@ def test_malformed_file_names_the_problem(tmp_path):
     bad.write_text("reference_height_m: 1.7\njoints: {head: [0, 0, 1]}\nlinks: []\nmeasured_points: {}\n")
     with pytest.raises(ConfigError, match="lacks"):
         skeleton.load(bad)
-    with pytest.raises(ConfigError, match="cannot read"):
+    with pytest.raises(ConfigError, match="missing.yaml: the skeleton not found"):
         skeleton.load(tmp_path / "missing.yaml")
 
 
