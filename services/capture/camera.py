@@ -18,7 +18,9 @@ import numpy as np
 from kagami.runtime.cameras import Camera, CameraRig
 from kagami.runtime.errors import CalibrationError, SourceError
 
-from .sources import FrameSource, RateMeter, Tick
+from kagami.runtime.rates import RateMeter
+
+from .sources import FrameSource, Tick
 
 log = logging.getLogger(__name__)
 

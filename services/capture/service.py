@@ -15,7 +15,9 @@ from kagami.runtime.options import as_dict
 from kagami.runtime.pacing import TickGate
 
 from .options import Options
-from .sources import FrameSource, RateMeter, Tick, open_source
+from kagami.runtime.rates import RateMeter
+
+from .sources import FrameSource, Tick, open_source
 
 log = logging.getLogger(__name__)
 

@@ -12,7 +12,6 @@ ground truth when the source knows it.  Sources are pure (no sockets): the servi
 """
 from __future__ import annotations
 
-import collections
 import dataclasses
 import logging
 import time
@@ -23,6 +22,7 @@ import numpy as np
 
 from kagami.runtime.cameras import CameraRig
 from kagami.runtime.errors import ConfigError, SourceError
+from kagami.runtime.rates import RateMeter
 
 log = logging.getLogger(__name__)
 
@@ -79,23 +79,6 @@ class FrameSource:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-
-class RateMeter:
-    """Measured rate (events per second) over the last ``window`` events, on a monotonic clock."""
-
-    def __init__(self, window: int = 30):
-        self._times: collections.deque[float] = collections.deque(maxlen=window)
-
-    def tick(self, now_s: float) -> None:
-        self._times.append(now_s)
-
-    def rate(self) -> float:
-        """Events per second over the window (0.0 until two events were seen)."""
-        if len(self._times) < 2:
-            return 0.0
-        span = self._times[-1] - self._times[0]
-        return (len(self._times) - 1) / span if span > 0 else 0.0
 
 
 class SyntheticSource(FrameSource):

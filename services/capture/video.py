@@ -26,7 +26,9 @@ import numpy as np
 from kagami.runtime.cameras import CameraRig
 from kagami.runtime.errors import SourceError
 
-from .sources import FrameSource, RateMeter, Tick
+from kagami.runtime.rates import RateMeter
+
+from .sources import FrameSource, Tick
 
 log = logging.getLogger(__name__)
 

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-import math
 import sys
 import time
 
@@ -14,6 +13,7 @@ from kagami.runtime.errors import KagamiError
 from kagami.runtime.messages import Message, decode, summarise
 from kagami.runtime.schemas import validate_message
 from kagami.runtime.service_main import resolve_rig
+from kagami.runtime.rates import RateMeter
 
 log = logging.getLogger("kagami")
 
@@ -58,30 +58,18 @@ def hop_latencies(msg: Message) -> list[tuple[str, float]]:
     return out
 
 
-class RateMeter:
-    """Per-topic receive rates, as ``ros2 topic hz`` prints them (over a sliding window)."""
+class TopicRates:
+    """Per-topic receive rates for ``--hz`` (one :class:`~kagami.runtime.rates.RateMeter` a topic)."""
 
     def __init__(self, window: int = 100):
         self.window = window
-        self.times: dict[str, list[float]] = {}
+        self.meters: dict[str, RateMeter] = {}
 
     def add(self, topic: str, t: float) -> None:
-        ts = self.times.setdefault(topic, [])
-        ts.append(t)
-        del ts[:-self.window - 1]
+        self.meters.setdefault(topic, RateMeter(self.window)).tick(t)
 
     def report(self) -> list[str]:
-        lines = []
-        for topic, ts in sorted(self.times.items()):
-            if len(ts) < 2:
-                lines.append(f"{topic}: waiting for a second message")
-                continue
-            dts = [b - a for a, b in zip(ts, ts[1:])]
-            mean = sum(dts) / len(dts)
-            std = math.sqrt(sum((d - mean) ** 2 for d in dts) / len(dts))
-            lines.append(f"{topic}: average rate: {1 / mean:.3f} Hz  min: {min(dts):.3f}s max: {max(dts):.3f}s "
-                         f"std dev: {std:.5f}s window: {len(dts)}")
-        return lines
+        return [f"{topic}: {m.summary()}" for topic, m in sorted(self.meters.items())]
 
 
 def cmd_tap(args) -> int:
@@ -89,7 +77,7 @@ def cmd_tap(args) -> int:
     endpoints = _endpoints_for(graph, cameras, args.topics)
     sub = Subscriber(endpoints, args.topics, hwm=10000)
     out = sys.stdout
-    meter = RateMeter()
+    meter = TopicRates()
     n = invalid = malformed = 0
     t0 = last_msg = last_report = time.monotonic()
     hop_sums: dict[str, list[float]] = {}

@@ -4,7 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kagami.capture.sources import RateMeter, SyntheticSource, open_source
+from kagami.capture.sources import SyntheticSource, open_source
+from kagami.runtime.rates import RateMeter
 from kagami.runtime.errors import SourceError
 
 from test_capture_service import FakeStudio, small_rig
