@@ -1,7 +1,7 @@
 """The triangulator service shell: join ``blobs/<cam>`` and ``markers/<cam>``, publish ``effectors``.
 
 Inputs (wired by config/pipeline.yaml): ``blobs/<camera>`` and ``markers/<camera>`` of every camera.
-Views are joined per capture tick (:mod:`kagami.triangulator.join`); each group becomes one
+Views are joined per capture tick (:mod:`kagami.runtime.join`); each group becomes one
 ``effectors`` message (:mod:`kagami.triangulator.core`) whose parent is the group's last view (so
 it carries the group's seq and the capture's stamp_ns).  The loop waits at most ``poll_ms`` for a
 message, so a group whose views do not all come leaves at its deadline.
@@ -20,7 +20,7 @@ from kagami.runtime.errors import ConfigError, MessageError
 from kagami.runtime.paths import config_dir
 
 from .core import EffectorsCore, parse_blobs
-from .join import View, ViewJoiner
+from kagami.runtime.join import View, ViewJoiner
 from .panel import PanelModel, parse_markers
 from .smoothing import lag_s
 

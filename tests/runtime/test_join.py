@@ -1,7 +1,7 @@
 """The view joiner: complete groups, deadlines, late views, stamp joining, learning streams."""
 import pytest
 
-from kagami.triangulator.join import View, ViewJoiner
+from kagami.runtime.join import View, ViewJoiner
 
 MS = 1_000_000
 

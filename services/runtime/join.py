@@ -1,5 +1,8 @@
 """Joining the views of one capture tick (docs/design.md §2): pure, clocked by an explicit ``now``.
 
+Shared by every stage that needs the cameras of a tick side by side (the triangulator; the live
+view).
+
 Every camera's blob tracker publishes its views (``blobs/<cam>``, ``markers/<cam>``) on its own;
 the triangulator needs them side by side.  A :class:`ViewJoiner` collects :class:`View`\\ s into
 groups and emits a :class:`Group` when
