@@ -1,4 +1,4 @@
-"""Keyframed scripts of the synthetic studio (``config/studio/<scenario>.yaml``).
+"""Keyframed scripts of the synthetic studio (the ``studio:`` block of ``config/scenes/<scenario>.yaml``).
 
 A script is a list of keys; each key sets some channels at time ``t`` (seconds) and names the phase
 that *starts* at it (``truth.phase`` until the next key).  Channels a key omits keep their previous
@@ -11,7 +11,7 @@ Channels of a key::
 
     torso: {lean: deg forward, turn: deg toward the person's left, tilt: deg toward the left}
     head:  {yaw: deg toward the left, pitch: deg down}          (relative to the torso)
-    door:  {angle: deg open}     (scripts whose objects include a hinged ``door``)
+    door:  {angle: deg open}     (scenes with a hinged object ``door``)
     left / right:  {at: [x, y, z], from: world | face | panel | door, palm: [x, y, z],
                     palm_from: world | panel}
         at: the palm point, metres; world coordinates, or an offset from the face point (world
@@ -81,14 +81,18 @@ class Script:
 
     @classmethod
     def load(cls, scenario: str, directory: str | Path | None = None) -> "Script":
-        path = Path(directory or config_dir() / "studio") / f"{scenario}.yaml"
+        """The ``studio:`` script of the scene file ``config/scenes/<scenario>.yaml`` (or
+        ``<directory>/<scenario>.yaml``), validated with the whole scene file; ``objects`` are the
+        scene's objects and places (kagami.affordance_engine.scene_file, one definition)."""
+        from kagami.affordance_engine.scene_file import load_scene_file, scene_path
+
+        path = Path(directory) / f"{scenario}.yaml" if directory else scene_path(scenario)
         if not path.is_file():
             raise ConfigError(f"{path}: no studio script for scenario {scenario!r}; "
-                              f"add config/studio/{scenario}.yaml or pick another --scenario")
-        try:
-            doc = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+                              f"add config/scenes/{scenario}.yaml or pick another --scenario")
+        scene = load_scene_file(path)
+        doc = {"name": scenario, "duration_s": scene.studio["duration_s"], "keys": scene.studio["keys"],
+               "objects": scene.studio_objects()}
         return cls(doc, source=str(path), name=scenario)
 
     # --- parsing -----------------------------------------------------------------------------
