@@ -1,7 +1,17 @@
 """Shared fixtures: run the real `kagami` command as a process, with deadlines on everything."""
 from __future__ import annotations
 
+import os
+import sys
+from pathlib import Path
+
 import pytest
+
+# Toy services for the runtime's process-level tests (tests/fixtures/toy_*.py) are importable here
+# and in every process a test starts (`kagami up` children inherit PYTHONPATH).
+FIXTURES = str(Path(__file__).resolve().parent / "fixtures")
+sys.path.insert(0, FIXTURES)
+os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (FIXTURES, os.environ.get("PYTHONPATH")) if p)
 
 from kagami.runtime.testing import KagamiProcess
 

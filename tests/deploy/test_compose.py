@@ -55,11 +55,11 @@ def test_every_built_stage_has_a_container_reached_by_its_service_name():
 
 def test_per_camera_replicas_renderer_port_and_observers(tmp_path):
     g = _graph(tmp_path, {
-        "capture": {"module": "kagami.runtime.toy_ticker", "status_port": 16690,
+        "capture": {"module": "toy_ticker", "status_port": 16690,
                     "outputs": {"frames": {"port": 16600, "per_camera": True}}},
-        "tracker": {"module": "kagami.runtime.toy_echo", "status_port": 16691, "replicas": "per_camera",
+        "tracker": {"module": "toy_echo", "status_port": 16691, "replicas": "per_camera",
                     "inputs": {"frames": None}, "outputs": {"blobs": {"port": 16610, "per_camera": True}}},
-        "renderer": {"module": "kagami.runtime.toy_echo", "status_port": 16695, "inputs": {"blobs": None},
+        "renderer": {"module": "toy_echo", "status_port": 16695, "inputs": {"blobs": None},
                      "outputs": {}},
         "ghost": {"module": "kagami.not_written_yet", "status_port": 16696, "inputs": {"blobs": None}},
     })

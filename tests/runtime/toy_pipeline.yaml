@@ -3,13 +3,13 @@ cameras: ../../config/cameras/studio.yaml
 heartbeat_s: 0.25
 services:
   ticker:
-    module: kagami.runtime.toy_ticker
+    module: toy_ticker
     status_port: 15690
     outputs:
       ticks: {port: 15600}
     options: {rate_hz: 50}
   echo:
-    module: kagami.runtime.toy_echo
+    module: toy_echo
     status_port: 15691
     inputs:
       ticks: {policy: queue}
