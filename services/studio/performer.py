@@ -18,10 +18,9 @@ import logging
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from kagami.runtime import body as body_model
 from kagami.runtime.errors import ConfigError
-from kagami.runtime.paths import config_dir
 
 from .script import Script, door_knob, minimum_jerk
 
@@ -73,23 +72,28 @@ class Skeleton:
 
     @classmethod
     def load(cls, height_m: float | None = None, path: str | Path | None = None) -> "Skeleton":
-        path = Path(path) if path else config_dir() / "skeleton.yaml"
-        try:
-            doc = yaml.safe_load(path.read_text())
-            ref = float(doc["reference_height_m"])
-            scale = 1.0 if height_m is None else float(height_m) / ref
-            if not 0.5 < scale < 1.5:
-                raise ConfigError(f"performer height {height_m} m is implausible for a "
-                                  f"{ref} m reference skeleton; give {0.5 * ref:.2f}-{1.5 * ref:.2f} m")
-            rest = {k: np.asarray(v, float) * scale for k, v in doc["joints"].items()}
-            lengths = {(a, b): float(n) * scale for a, b, n in doc["links"]}
-            offsets = {k: (v["joint"], np.asarray(v["offset"], float) * scale)
-                       for k, v in doc["measured_points"].items()}
-            body = {k: (np.asarray(v, float) * scale if isinstance(v, list) else float(v) * scale)
-                    for k, v in doc["body"].items()}
-        except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError) as exc:
-            raise ConfigError(f"{path}: cannot read the skeleton ({exc}); it needs reference_height_m, "
-                              "joints, links, measured_points and body (docs/design.md §4)") from exc
+        """The skeleton model (:func:`kagami.runtime.body.load`, one home) scaled to ``height_m``."""
+        model = body_model.load(path)
+        ref = model.reference_height_m
+        scale = 1.0 if height_m is None else float(height_m) / ref
+        if not 0.5 < scale < 1.5:
+            raise ConfigError(f"performer height {height_m} m is implausible for a "
+                              f"{ref} m reference skeleton; give {0.5 * ref:.2f}-{1.5 * ref:.2f} m")
+        if not model.body:
+            raise ConfigError(f"{path or body_model.default_path()}: the skeleton has no body radii "
+                              "(body: ...), which the studio needs to draw the performer")
+        return cls.from_model(model, scale)
+
+    @classmethod
+    def from_model(cls, model: body_model.Skeleton, scale: float = 1.0) -> "Skeleton":
+        """This drawing-side view of a :class:`kagami.runtime.body.Skeleton`, times ``scale``."""
+        names = model.names
+        rest = {n: model.rest[i] * scale for i, n in enumerate(names)}
+        lengths = {(names[a], names[b]): float(n) * scale
+                   for a, b, n in zip(model.link_a, model.link_b, model.lengths)}
+        offsets = {k: (names[j], np.asarray(o, float) * scale) for k, (j, o) in model.offsets.items()}
+        body = {k: (np.asarray(v, float) * scale if isinstance(v, list) else float(v) * scale)
+                for k, v in model.body.items()}
         return cls(rest, lengths, offsets, body, scale)
 
     def length(self, a: str, b: str) -> float:
