@@ -32,6 +32,7 @@ from kagami.runtime.body import EFFECTORS
 
 from .draw import LABELS, ViewRenderer, body_primitives
 from .draw_room import RoomView, render_room
+from .captured import CapturedPerformer, Placement, clip_height_m, load_motion
 from .performer import Performer, Skeleton
 from .script import Script
 from kagami.runtime.yamlfile import load_yaml
@@ -99,10 +100,16 @@ class Studio:
         fps: frames per second of the script clock.
         height_m: performer height (default: scene.yaml's, the skeleton's reference 1.70 m).
         noise: False draws clean images (no sensor noise, no blur, no brightness drift).
+        motion: captured motion in place of the script: a clip path (.bvh, .amc beside its .asf,
+            or SKELETON.asf:CLIP.amc) or a :class:`kagami.mocap.Motion`; the performer takes the
+            clip's proportions (kagami.studio.captured).
+        place: a :class:`~kagami.studio.captured.Placement` (where the performer sits or stands,
+            when they enter).
     """
 
     def __init__(self, rig: CameraRig, scenario: str = "tea", seed: int = 0, fps: float = 30.0,
-                 height_m: float | None = None, noise: bool = True):
+                 height_m: float | None = None, noise: bool = True, motion=None,
+                 place: Placement | None = None):
         if not isinstance(rig, CameraRig) or len(rig) == 0:
             raise ConfigError("Studio needs a CameraRig with at least one camera "
                               "(e.g. CameraRig.load('config/cameras/studio.yaml'))")
@@ -113,7 +120,12 @@ class Studio:
         if not fps > 0:
             raise ConfigError(f"studio fps must be positive, got {fps}")
         self.rig, self.scenario, self.seed, self.fps = rig, str(scenario), seed, fps
-        if self.scenario not in SCENARIOS and not (
+        self.placement = place or Placement()
+        if motion is not None:             # captured motion in place of a script (captured.py)
+            clip = load_motion(motion) if isinstance(motion, (str, Path)) else motion
+            self.scenario = f"motion:{Path(str(clip.source).split(',')[-1].strip()).stem}"
+            height_m = height_m or clip_height_m(clip)
+        if motion is None and self.scenario not in SCENARIOS and not (
                 re.fullmatch(r"[A-Za-z0-9_-]+", self.scenario)
                 and (config_dir() / "scenes" / f"{self.scenario}.yaml").is_file()):
             raise ConfigError(f"unknown studio scenario {scenario!r}; pick one of {', '.join(SCENARIOS)} "
@@ -121,10 +133,14 @@ class Studio:
         self.scene = load_scene()
         look = self.scene["performer"]
         self.skeleton = Skeleton.load(height_m or look.get("height_m"))
-        self.script = Script.load(self.scenario)
-        self.performer = Performer(self.script, self.skeleton, seed=self.seed)
-        self.objects = self.script.objects
-        self.duration_s = float(self.script.duration_s)
+        if motion is None:
+            self.script = Script.load(self.scenario)
+            self.performer = Performer(self.script, self.skeleton, seed=self.seed)
+        else:
+            self.script = None
+            self.performer = CapturedPerformer(clip, self.fps, self.placement)
+        self.objects = self.script.objects if self.script is not None else {}
+        self.duration_s = float(self.performer.duration_s if self.script is None else self.script.duration_s)
         self.n_frames = max(1, int(round(self.duration_s * self.fps)))
         self.panel = load_panel()
         sensor = self.scene["sensor"]
@@ -154,7 +170,7 @@ class Studio:
 
     def pose_at(self, t_s: float) -> dict[str, np.ndarray]:
         """joint -> (3,) world position at script time ``t_s``, plus ``face`` (the face point)."""
-        pose = self.performer.pose_at(t_s)
+        pose = self._placed(self.performer.pose_at(t_s), t_s)
         out = {k: v.copy() for k, v in pose.joints.items()}
         out["face"] = pose.points["face"].copy()
         return out
@@ -168,7 +184,7 @@ class Studio:
         if i < 0:
             raise ConfigError(f"studio frame index must be >= 0, got {i}")
         t = self.t_of(i)
-        pose = self.performer.pose_at(t)
+        pose = self._placed(self.performer.pose_at(t), t)
         prims = body_primitives(pose, self.skeleton.body, self.scene["performer"], self.skeleton.scale)
         panel = self._panel_geometry(pose)
         images, labels, visible = {}, {}, {}
@@ -198,6 +214,12 @@ class Studio:
         return {k: v > 0 for k, v in self.part_masks(i).items()}
 
     # --- internals -----------------------------------------------------------------------------
+    def _placed(self, pose, t_s: float):
+        """The scripted performer moved by ``place`` (a captured clip is placed when loaded)."""
+        if not self.placement.moved:
+            return pose
+        return self.placement.apply(pose, t_s) if self.script is not None else pose
+
     def _noise_bank(self, cam: Camera, rng, sigma: float, n: int):
         """``n`` pairs (positive part, negative part) of Gaussian noise images, uint8, each
         ``NOISE_MARGIN`` px larger than the image so a frame can take a shifted crop."""
