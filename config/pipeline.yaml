@@ -80,7 +80,11 @@ services:
       scene: {policy: latest}
       frames: {policy: latest}
       blobs: {policy: latest}
-    outputs: {}
+      markers: {policy: latest}
+      events: {policy: queue}
+    outputs:
+      view: {port: 5650, hwm: 4}        # the rendered room per tick (JPEG): the end of the pipeline
+    options: {web_port: 8080}           # the live view: http://127.0.0.1:8080/
 
   recorder:                           # `kagami up --record FILE.mcap`, `kagami record`
     module: kagami.recorder.service

@@ -62,8 +62,22 @@ class Message:
 # --- encoding -------------------------------------------------------------------------------
 def _pack_arrays(value: Any, buffers: list) -> Any:
     if isinstance(value, np.ndarray):
+@dataclasses.dataclass(frozen=True)
+class EncodedImage:
+    """An image already compressed, sent as an array with ``encoding: jpeg``: the receiver's
+    decoder turns it back into a uint8 array of ``shape`` (H, W, 3), so a body may carry
+    ``EncodedImage(cv2.imencode(".jpg", bgr)[1].tobytes(), bgr.shape)`` where an image goes."""
+
+    data: bytes
+    shape: tuple
+
+
         if value.dtype.kind not in _ALLOWED_KINDS:
             raise MessageError(f"cannot send an array of dtype {value.dtype}: numbers and bools only")
+    if isinstance(value, EncodedImage):
+        buffers.append(value.data)
+        return {ARRAY_KEY: len(buffers) - 1, "dtype": "|u1", "shape": [int(n) for n in value.shape],
+                "encoding": "jpeg"}
         arr = value if value.flags.c_contiguous else np.ascontiguousarray(value)
         buffers.append(arr)
         return {ARRAY_KEY: len(buffers) - 1, "dtype": arr.dtype.str, "shape": list(arr.shape),

@@ -1,0 +1,102 @@
+"""Camera images with what the tracker saw drawn on them: blobs, labels, tracks, markers.
+
+Pure numpy/OpenCV: ``CameraOverlay.draw(image, blobs, markers)`` returns a new BGR image
+(H, W, 3) uint8.  Tracks are the last ``trail`` centroids of each label in that camera.
+"""
+from __future__ import annotations
+
+import collections
+
+import cv2
+import numpy as np
+
+from kagami.runtime.body import EFFECTORS
+
+COLOURS = {"face": (60, 200, 255), "left_hand": (80, 220, 80), "right_hand": (255, 120, 60)}  # BGR
+MARKER = (255, 0, 255)
+
+
+def _point(p) -> tuple[int, int] | None:
+    try:
+        u, v = float(p[0]), float(p[1])
+    except (TypeError, ValueError, IndexError):
+        return None
+    if not (np.isfinite(u) and np.isfinite(v)):
+        return None
+    return int(round(u)), int(round(v))
+
+
+class CameraOverlay:
+    """Draws one camera's blobs and markers; remembers each label's recent centroids (the track).
+
+    Args:
+        trail: how many centroids a track shows.
+    """
+
+    def __init__(self, trail: int = 20):
+        self.tracks: dict[str, collections.deque] = {k: collections.deque(maxlen=trail) for k in EFFECTORS}
+        self.last_seq = -1
+
+    def remember(self, seq: int, blobs: dict | None) -> None:
+        """Add this tick's centroids to the tracks (called once per ``blobs`` message)."""
+        if seq <= self.last_seq:
+            return
+        self.last_seq = seq
+        for label, blob in ((blobs or {}).get("blobs") or {}).items():
+            if label in self.tracks:
+                p = _point(blob.get("centroid")) if isinstance(blob, dict) else None
+                if p is not None:
+                    self.tracks[label].append(p)
+                elif self.tracks[label]:
+                    self.tracks[label].clear()
+
+    def draw(self, image: np.ndarray, blobs: dict | None, markers: dict | None,
+             stale: bool = False, tracks: dict | None = None) -> np.ndarray:
+        """A copy of ``image`` (BGR) with the overlays; ``blobs``/``markers`` may be None (not seen).
+        ``tracks``: a copy of :attr:`tracks` to draw (another thread may be adding to them)."""
+        out = np.array(image, copy=True)
+        h, w = out.shape[:2]
+        scale = max(0.4, w / 1000.0)
+        for label, track in (tracks if tracks is not None else self.tracks).items():
+            if len(track) > 1:
+                cv2.polylines(out, [np.array(track, np.int32)], False, COLOURS[label], 1, cv2.LINE_AA)
+        for label, blob in ((blobs or {}).get("blobs") or {}).items():
+            if not isinstance(blob, dict) or label not in COLOURS:
+                continue
+            colour = COLOURS[label]
+            bbox = blob.get("bbox")
+            if isinstance(bbox, (list, tuple)) and len(bbox) == 4:
+                x, y, bw, bh = (int(round(float(v))) for v in bbox)
+                cv2.rectangle(out, (x, y), (x + bw, y + bh), colour, 2 if blob.get("confidence", 1) > 0.5 else 1)
+            c = _point(blob.get("centroid"))
+            if c is not None:
+                cv2.drawMarker(out, c, colour, cv2.MARKER_CROSS, 14, 2)
+                text = f"{label} #{blob.get('track_id', '?')} {float(blob.get('confidence', 0)):.2f}"
+                if blob.get("source") not in (None, "blob"):
+                    text += f" ({blob['source']})"
+                cv2.putText(out, text, (c[0] + 8, max(12, c[1] - 8)), cv2.FONT_HERSHEY_SIMPLEX, scale,
+                            (0, 0, 0), 3, cv2.LINE_AA)
+                cv2.putText(out, text, (c[0] + 8, max(12, c[1] - 8)), cv2.FONT_HERSHEY_SIMPLEX, scale,
+                            colour, 1, cv2.LINE_AA)
+        for marker in (markers or {}).get("markers") or []:
+            corners = marker.get("corners") if isinstance(marker, dict) else None
+            pts = [p for p in (_point(q) for q in (corners or [])) if p is not None]
+            if len(pts) == 4:
+                cv2.polylines(out, [np.array(pts, np.int32)], True, MARKER, 2, cv2.LINE_AA)
+                cv2.putText(out, f"id {marker.get('id')}", pts[0], cv2.FONT_HERSHEY_SIMPLEX, scale, MARKER, 1)
+        missing = (blobs or {}).get("missing") or []
+        banner = ("no tracker output" if blobs is None else
+                  f"missing: {', '.join(map(str, missing))}" if missing else "")
+        if stale:
+            banner = ("image stale; " + banner).strip("; ")
+        if banner:
+            cv2.putText(out, banner, (8, h - 10), cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 255), 2, cv2.LINE_AA)
+        return out
+
+
+def encode_jpeg(bgr: np.ndarray, quality: int = 80) -> bytes:
+    """JPEG bytes of a BGR (H, W, 3) uint8 image."""
+    ok, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    if not ok:
+        raise ValueError("OpenCV could not encode the image as JPEG")
+    return buf.tobytes()
