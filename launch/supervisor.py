@@ -42,6 +42,7 @@ STABLE_AFTER_S = 10.0
 TERM_GRACE_S = 3.0
 STARTUP_GRACE_S = 20.0  # importing OpenCV/pyrender on a busy machine can take this long
 FATAL_EXIT = 2
+OBSERVER_WAIT_S = 5.0  # how long the stages wait for an observer's (the recorder's) first heartbeat
 
 
 try:  # loaded here, once: nothing may dlopen in the child between fork and exec
@@ -171,24 +172,12 @@ class Supervisor:
             self._stop_requested = True
 
     def stop_all(self) -> None:
-        """SIGTERM every child's process group, then SIGKILL what is left after the grace time."""
+        """SIGTERM every child's process group, then SIGKILL what is left after the grace time.
+        Observers (the recorder) are stopped last, so they keep what the stages sent last."""
         alive = [c for c in self.children if c.proc is not None and c.proc.poll() is None]
-        for c in alive:
-            try:
-                os.killpg(c.proc.pid, signal.SIGTERM)
-            except ProcessLookupError:
-                pass
-        deadline = time.monotonic() + TERM_GRACE_S
-        for c in alive:
-            try:
-                c.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                log.warning("%s did not stop in %.0f s; killing it", c.name, TERM_GRACE_S)
-                try:
-                    os.killpg(c.proc.pid, signal.SIGKILL)
-                    c.proc.wait(timeout=2)
-                except (ProcessLookupError, subprocess.TimeoutExpired):
-                    log.error("%s (pid %d) could not be killed", c.name, c.proc.pid)
+        stages = [c for c in alive if not c.instance.service.observer]
+        self._terminate(stages)
+        self._terminate([c for c in alive if c not in stages])
         for c in self.children:
             if c.state in ("running", "restarting", "starting"):
                 c.state = "stopped"
@@ -216,6 +205,42 @@ class Supervisor:
                 c.proc.wait(timeout=2)
             except subprocess.TimeoutExpired:
                 log.error("%s (pid %d) could not be killed", c.name, c.proc.pid)
+
+    def _terminate(self, alive: list[Child]) -> None:
+        for c in alive:
+            try:
+                os.killpg(c.proc.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+        deadline = time.monotonic() + TERM_GRACE_S
+        for c in alive:
+            try:
+                c.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                log.warning("%s did not stop in %.0f s; killing it", c.name, TERM_GRACE_S)
+                try:
+                    os.killpg(c.proc.pid, signal.SIGKILL)
+                    c.proc.wait(timeout=2)
+                except (ProcessLookupError, subprocess.TimeoutExpired):
+                    log.error("%s (pid %d) could not be killed", c.name, c.proc.pid)
+
+    def _start_all(self, sub: Subscriber) -> None:
+        """Start every child: observers (the recorder) first, and the stages once the observers
+        beat (at most OBSERVER_WAIT_S), so that they hear everything the stages publish."""
+        observers = [c for c in self.children if c.instance.service.observer]
+        for c in observers:
+            self._start(c)
+        deadline = time.monotonic() + OBSERVER_WAIT_S
+        while observers and time.monotonic() < deadline and not self._stop_requested:
+            if sub.wait(0.05):
+                self._read_heartbeats(sub)
+            if all(c.name in self.heartbeats for c in observers):
+                break
+            for c in observers:
+                self._reap(c)  # a recorder that cannot start (bad path, full disk) stops the run here
+        for c in self.children:
+            if c not in observers and not self._stop_requested:
+                self._start(c)
 
     # --- heartbeats -------------------------------------------------------------------------
     def _read_heartbeats(self, sub: Subscriber) -> None:
@@ -260,8 +285,7 @@ class Supervisor:
         if self.log_dir is not None:
             log.info("service logs: %s/<service>.log", self.log_dir)
         try:
-            for c in self.children:
-                self._start(c)
+            self._start_all(sub)
             while not self._stop_requested:
                 now = time.monotonic()
                 for c in self.children:

@@ -26,7 +26,7 @@ from kagami.runtime.rates import RateMeter
 
 log = logging.getLogger(__name__)
 
-SOURCE_KINDS = ("synthetic", "camera:<ids>", "video:<dir>")
+SOURCE_KINDS = ("synthetic", "camera:<ids>", "video:<dir>", "mcap:<file>")
 
 
 @dataclasses.dataclass
@@ -132,7 +132,7 @@ def parse_source(spec: str) -> tuple[str, str]:
     kind = kind.strip().lower()
     if kind == "synthetic" and not arg:
         return "synthetic", ""
-    if kind in ("camera", "video") and arg.strip():
+    if kind in ("camera", "video", "mcap") and arg.strip():
         return kind, arg.strip()
     raise ConfigError(f"--source {spec!r}: expected one of {', '.join(SOURCE_KINDS)} "
                       "(e.g. camera:0,1 or video:recordings/tea)")
@@ -171,6 +171,9 @@ def open_source(spec: str, options: dict, rig: CameraRig | None = None, **factor
         return VideoFolderSource(arg, rig=rig if cameras else None, loop=bool(options.get("loop")),
                                  verify=bool(options.get("verify", True)),
                                  capture_factory=factories.get("capture_factory"))
+    if kind == "mcap":  # a recording (kagami record): its frames and its cameras
+        from kagami.capture.mcap_source import McapSource
+        return McapSource(arg, rig=rig if cameras else None, loop=bool(options.get("loop")))
     if rig is None:
         raise ConfigError(f"--source {spec}: no camera calibration; give --cameras <cameras.yaml> "
                           "(the cameras are matched to the devices by order)")

@@ -7,6 +7,8 @@
     kagami accuracy                the live pipeline's error against the studio's truth
     kagami bench bus|studio|tracker|triangulator|pose
     kagami calibrate cameras|skin  kagami studio export
+    kagami record -o F.mcap        record every stream (kagami up --record F.mcap does it too)
+    kagami replay F.mcap           republish a recording;  kagami export F.mcap --format csv|jsonl|bvh|foxglove
 """
 from __future__ import annotations
 
@@ -33,6 +35,7 @@ TOOLS = {
         "tracker": "kagami.blob_tracker.bench:main",
         "triangulator": "kagami.triangulator.bench:main",
         "pose": "kagami.pose_synthesiser.bench:main",
+        "record": "kagami.recorder.bench:main",
     },
     "calibrate": {
         "cameras": "kagami.calibration.cli:main",
@@ -41,6 +44,13 @@ TOOLS = {
     "studio": {
         "export": "kagami.studio.export:main",
     },
+}
+
+# verbs handled whole by another module's main(argv) (they parse their own arguments)
+DIRECT = {
+    "record": "kagami.recorder.cli:record_main",
+    "replay": "kagami.recorder.cli:replay_main",
+    "export": "kagami.recorder.cli:export_main",
 }
 
 # `kagami up` flags that set an option of the capture service
@@ -68,14 +78,15 @@ def _parse_set(items: list[str], services: list[str]) -> dict[str, dict]:
     return out
 
 
-def _selected_services(graph, only: str | None, without: str | None) -> list[str]:
-    names = list(graph.services)
+def _selected_services(graph, only: str | None, without: str | None, record: bool = False) -> list[str]:
+    names = [n for n in graph.services if record or not graph.service(n).observer
+             or n in (only or "").split(",")]  # observers (the recorder) run only when asked
     for flag, value in (("--only", only), ("--without", without)):
         for n in (value or "").split(","):
             if n and n not in names:
                 raise KagamiError(f"{flag}: no service {n!r}; services: {', '.join(names)}")
     if only:
-        names = [n for n in names if n in only.split(",")]
+        names = [n for n in names if n in only.split(",") or (record and graph.service(n).observer)]
     if without:
         names = [n for n in names if n not in without.split(",")]
     built = [n for n in names if graph.service(n).built]
@@ -98,8 +109,11 @@ def cmd_up(args) -> int:
         if value is not None and value is not False:  # --seed 0 is a seed
             overrides.setdefault("capture", {})[flag] = value
     source = overrides.get("capture", {}).get("source")
-    if isinstance(source, str) and source.startswith("video:"):  # paths are the user's, from here
-        overrides["capture"]["source"] = "video:" + str(Path(source[len("video:"):]).resolve())
+    for kind in ("video:", "mcap:"):
+        if isinstance(source, str) and source.startswith(kind):  # paths are the user's, from here
+            overrides["capture"]["source"] = kind + str(Path(source[len(kind):]).resolve())
+    if args.record:
+        overrides.setdefault("recorder", {})["output"] = str(Path(args.record).resolve())
     if args.rate not in (None, "max"):
         try:
             overrides["capture"]["rate"] = float(args.rate)
@@ -109,7 +123,11 @@ def cmd_up(args) -> int:
     source = overrides.get("capture", {}).get("source", "")
     if cameras is None and isinstance(source, str) and source.startswith("video:"):
         cameras = str(Path(source[len("video:"):]) / "cameras.yaml")
-    services = _selected_services(graph, args.only, args.without)
+    if cameras is None and isinstance(source, str) and source.startswith("mcap:"):
+        from kagami.capture.mcap_source import recorded_cameras_file
+
+        cameras = str(recorded_cameras_file(source[len("mcap:"):], graph.root / "out" / "replay"))
+    services = _selected_services(graph, args.only, args.without, record=bool(args.record))
     table = sys.stdout.isatty() and not args.no_table
     log_dir = Path(args.log_dir) if args.log_dir else None
     if table and log_dir is None:  # the live table owns the terminal: service logs go to files
@@ -130,7 +148,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="verb", required=True, metavar="VERB")
 
     up = sub.add_parser("up", help="run the pipeline, every service a supervised process")
-    up.add_argument("--source", help="synthetic (default) | camera:0,1 | video:DIR")
+    up.add_argument("--source", help="synthetic (default) | camera:0,1 | video:DIR | mcap:FILE (a recording)")
+    up.add_argument("--record", metavar="FILE.mcap", help="record every stream into this MCAP file (docs/recording.md)")
     up.add_argument("--scenario", help="tea | handshake | door | turntable (synthetic studio)")
     up.add_argument("--rate", help="replay rate of a video folder: fps, or 'max'")
     up.add_argument("--loop", action="store_true", help="loop a video folder instead of ending")
@@ -148,6 +167,10 @@ def build_parser() -> argparse.ArgumentParser:
     rs = sub.add_parser("run-service", help="run one service in this process (what `up` starts)", add_help=False)
     rs.add_argument("rest", nargs=argparse.REMAINDER)
     rs.set_defaults(func=lambda a: __import__("kagami.runtime.service_main", fromlist=["main"]).main(a.rest))
+
+    for verb, help_text in (("record", "record streams into an MCAP file"), ("replay", "republish a recording"),
+                            ("export", "a recording as csv | jsonl | bvh | foxglove")):
+        sub.add_parser(verb, help=help_text, add_help=False)  # handled by _dispatch_early
 
     from . import accuracy, compose, inspect as inspect_cmds
 
@@ -174,6 +197,9 @@ def _dispatch_early(argv: list[str]) -> int | None:
         from kagami.runtime.service_main import main as service_main
 
         return service_main(rest)
+    if verb in DIRECT:
+        module_name, func = DIRECT[verb].split(":")
+        return int(getattr(importlib.import_module(module_name), func)(rest) or 0)
     if verb in TOOLS:
         setup_logging(None)
         if not rest or rest[0] in ("-h", "--help"):

@@ -39,6 +39,10 @@ class Publisher:
     def send(self, msg: Message) -> None:
         self.socket.send_multipart(encode(msg), copy=False)
 
+    def send_frames(self, frames: list) -> None:
+        """Send already-encoded frames ``[topic, map, *buffers]`` unchanged (a replay)."""
+        self.socket.send_multipart(frames, copy=False)
+
     def close(self) -> None:
         self.socket.close(0)
 

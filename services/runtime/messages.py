@@ -41,6 +41,8 @@ class Message:
         body: the payload; numpy arrays anywhere in it.
         recv_ns: wall-clock time this process received it (0 if never received).
         wire: the map as it travelled (array descriptors intact), for schema validation.
+        frames: the received frames ``[topic, map, *buffers]`` undecoded (None for a message
+            built here), so a recorder keeps them exactly as they came.
     """
 
     topic: str
@@ -52,6 +54,7 @@ class Message:
     body: dict = dataclasses.field(default_factory=dict)
     recv_ns: int = 0
     wire: dict | None = dataclasses.field(default=None, repr=False)
+    frames: list | None = dataclasses.field(default=None, repr=False)
 
     @property
     def family(self) -> str:
@@ -219,7 +222,7 @@ def decode(frames: Sequence, recv_ns: int | None = None) -> Message:
         raise MessageError(f"{len(buffers) - len(used)} buffer frame(s) of {topic!r} are described by no array")
     return Message(topic=topic, schema=wire["schema"]["name"], version=wire["schema"]["version"],
                    seq=wire["seq"], stamp_ns=wire["stamp_ns"], trace=wire["trace"], body=body,
-                   recv_ns=time.time_ns() if recv_ns is None else recv_ns, wire=wire)
+                   recv_ns=time.time_ns() if recv_ns is None else recv_ns, wire=wire, frames=list(frames))
 
 
 def summarise(value: Any, max_items: int = 8) -> Any:

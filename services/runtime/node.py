@@ -73,7 +73,16 @@ class BaseNode:
         self.status.on_publish(topic)
         return msg
 
+    def publish_frames(self, topic: str, frames: list) -> None:
+        """Send a recorded message's frames ``[topic, map, *buffers]`` exactly as recorded (seq,
+        stamp_ns and trace unchanged): what a replay does.  Counted as published on ``topic``."""
+        self._emit_frames(topic, frames)
+        self.status.on_publish(topic)
+
     def _emit(self, msg: Message) -> None:
+        raise NotImplementedError
+
+    def _emit_frames(self, topic: str, frames: list) -> None:
         raise NotImplementedError
 
     # --- counters and errors ----------------------------------------------------------------
@@ -188,6 +197,14 @@ class Node(BaseNode):
         self._end_work()
         self._heartbeat_if_due()
 
+    def _emit_frames(self, topic: str, frames: list) -> None:
+        family = topic.split("/", 1)[0]
+        pub = self._publishers.get(family)
+        if pub is None:
+            raise ConfigError(f"{self.instance} publishes {topic!r}, but its outputs are {sorted(self._publishers)}")
+        pub.send_frames(frames)
+        self._heartbeat_if_due()
+
     def heartbeat(self) -> None:
         if self._status_pub is not None:
             self._status_pub.send(self.make(f"status/{self.instance}", "status", self.status.snapshot(),
@@ -249,6 +266,11 @@ class Node(BaseNode):
                 self._begin_work()
                 yield None
                 idle_since = time.monotonic()
+
+    def pending(self) -> list[Message]:
+        """Every input message queued now, without waiting (also after STOP): a recorder drains
+        its queue with this so the last messages before a stop are not lost."""
+        return self._drain() if self._sub is not None else []
 
     # --- sources ----------------------------------------------------------------------------
     def sleep_until(self, deadline: float) -> bool:

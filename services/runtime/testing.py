@@ -66,6 +66,12 @@ class FakeNode(BaseNode):
             msg = decode([bytes(memoryview(f)) for f in encode(msg)])
         self.published.append(msg)
 
+    def pending(self) -> list[Message]:
+        return []
+
+    def _emit_frames(self, topic: str, frames: list) -> None:
+        self.published.append(decode([bytes(memoryview(f)) for f in frames]))
+
     def messages(self, timeout_s: float | None = None) -> Iterator[Message | None]:
         while self.running and self._inputs:
             msg = self._inputs.pop(0)
