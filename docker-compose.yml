@@ -14,7 +14,7 @@ services:
     - run-service
     - capture
     - --running
-    - capture,blob-tracker,triangulator,pose-synthesiser
+    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer
     - --cameras
     - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
     - --options
@@ -27,7 +27,9 @@ services:
       KAGAMI_HOST_CAPTURE: capture
       KAGAMI_HOST_BLOB_TRACKER: blob-tracker
       KAGAMI_HOST_TRIANGULATOR: triangulator
+      KAGAMI_HOST_AFFORDANCE_ENGINE: affordance-engine
       KAGAMI_HOST_POSE_SYNTHESISER: pose-synthesiser
+      KAGAMI_HOST_RENDERER: renderer
       KAGAMI_HOST_RECORDER: recorder
       KAGAMI_CLIENT: capture
     restart: on-failure
@@ -60,7 +62,7 @@ services:
     - run-service
     - blob-tracker
     - --running
-    - capture,blob-tracker,triangulator,pose-synthesiser
+    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer
     - --cameras
     - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
     environment:
@@ -71,7 +73,9 @@ services:
       KAGAMI_HOST_CAPTURE: capture
       KAGAMI_HOST_BLOB_TRACKER: blob-tracker
       KAGAMI_HOST_TRIANGULATOR: triangulator
+      KAGAMI_HOST_AFFORDANCE_ENGINE: affordance-engine
       KAGAMI_HOST_POSE_SYNTHESISER: pose-synthesiser
+      KAGAMI_HOST_RENDERER: renderer
       KAGAMI_HOST_RECORDER: recorder
       KAGAMI_CLIENT: blob-tracker
     restart: on-failure
@@ -96,8 +100,6 @@ services:
       timeout: 9s
       retries: 3
       start_period: 60s
-    depends_on:
-    - capture
   triangulator:
     image: kagami:latest
     build: .
@@ -106,7 +108,7 @@ services:
     - run-service
     - triangulator
     - --running
-    - capture,blob-tracker,triangulator,pose-synthesiser
+    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer
     - --cameras
     - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
     environment:
@@ -117,7 +119,9 @@ services:
       KAGAMI_HOST_CAPTURE: capture
       KAGAMI_HOST_BLOB_TRACKER: blob-tracker
       KAGAMI_HOST_TRIANGULATOR: triangulator
+      KAGAMI_HOST_AFFORDANCE_ENGINE: affordance-engine
       KAGAMI_HOST_POSE_SYNTHESISER: pose-synthesiser
+      KAGAMI_HOST_RENDERER: renderer
       KAGAMI_HOST_RECORDER: recorder
       KAGAMI_CLIENT: triangulator
     restart: on-failure
@@ -141,17 +145,15 @@ services:
       timeout: 9s
       retries: 3
       start_period: 60s
-    depends_on:
-    - blob-tracker
-  pose-synthesiser:
+  affordance-engine:
     image: kagami:latest
     build: .
     command:
     - kagami
     - run-service
-    - pose-synthesiser
+    - affordance-engine
     - --running
-    - capture,blob-tracker,triangulator,pose-synthesiser
+    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer
     - --cameras
     - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
     environment:
@@ -162,7 +164,56 @@ services:
       KAGAMI_HOST_CAPTURE: capture
       KAGAMI_HOST_BLOB_TRACKER: blob-tracker
       KAGAMI_HOST_TRIANGULATOR: triangulator
+      KAGAMI_HOST_AFFORDANCE_ENGINE: affordance-engine
       KAGAMI_HOST_POSE_SYNTHESISER: pose-synthesiser
+      KAGAMI_HOST_RENDERER: renderer
+      KAGAMI_HOST_RECORDER: recorder
+      KAGAMI_CLIENT: affordance-engine
+    restart: on-failure
+    volumes:
+    - ${KAGAMI_DATA:-./data}:/data
+    ports:
+    - 127.0.0.1:5693:5693
+    - 127.0.0.1:5630:5630
+    - 127.0.0.1:5631:5631
+    - 127.0.0.1:5632:5632
+    healthcheck:
+      test:
+      - CMD
+      - kagami
+      - status
+      - --service
+      - affordance-engine
+      - --wait
+      - '6'
+      - --cameras
+      - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
+      interval: 10s
+      timeout: 9s
+      retries: 3
+      start_period: 60s
+  pose-synthesiser:
+    image: kagami:latest
+    build: .
+    command:
+    - kagami
+    - run-service
+    - pose-synthesiser
+    - --running
+    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer
+    - --cameras
+    - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
+    environment:
+      KAGAMI_BIND_HOST: 0.0.0.0
+      KAGAMI_LOG: ${KAGAMI_LOG:-INFO}
+      KAGAMI_CURVE: ${KAGAMI_CURVE:-}
+      KAGAMI_KEYS_DIR: /data/keys
+      KAGAMI_HOST_CAPTURE: capture
+      KAGAMI_HOST_BLOB_TRACKER: blob-tracker
+      KAGAMI_HOST_TRIANGULATOR: triangulator
+      KAGAMI_HOST_AFFORDANCE_ENGINE: affordance-engine
+      KAGAMI_HOST_POSE_SYNTHESISER: pose-synthesiser
+      KAGAMI_HOST_RENDERER: renderer
       KAGAMI_HOST_RECORDER: recorder
       KAGAMI_CLIENT: pose-synthesiser
     restart: on-failure
@@ -186,8 +237,54 @@ services:
       timeout: 9s
       retries: 3
       start_period: 60s
-    depends_on:
-    - triangulator
+  renderer:
+    image: kagami:latest
+    build: .
+    command:
+    - kagami
+    - run-service
+    - renderer
+    - --running
+    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer
+    - --cameras
+    - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
+    - --options
+    - '{"web_host": "0.0.0.0"}'
+    environment:
+      KAGAMI_BIND_HOST: 0.0.0.0
+      KAGAMI_LOG: ${KAGAMI_LOG:-INFO}
+      KAGAMI_CURVE: ${KAGAMI_CURVE:-}
+      KAGAMI_KEYS_DIR: /data/keys
+      KAGAMI_HOST_CAPTURE: capture
+      KAGAMI_HOST_BLOB_TRACKER: blob-tracker
+      KAGAMI_HOST_TRIANGULATOR: triangulator
+      KAGAMI_HOST_AFFORDANCE_ENGINE: affordance-engine
+      KAGAMI_HOST_POSE_SYNTHESISER: pose-synthesiser
+      KAGAMI_HOST_RENDERER: renderer
+      KAGAMI_HOST_RECORDER: recorder
+      KAGAMI_CLIENT: renderer
+    restart: on-failure
+    volumes:
+    - ${KAGAMI_DATA:-./data}:/data
+    ports:
+    - 127.0.0.1:5695:5695
+    - 127.0.0.1:5650:5650
+    - 127.0.0.1:8080:8080
+    healthcheck:
+      test:
+      - CMD
+      - kagami
+      - status
+      - --service
+      - renderer
+      - --wait
+      - '6'
+      - --cameras
+      - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
+      interval: 10s
+      timeout: 9s
+      retries: 3
+      start_period: 60s
   recorder:
     image: kagami:latest
     build: .
@@ -196,7 +293,7 @@ services:
     - run-service
     - recorder
     - --running
-    - capture,blob-tracker,triangulator,pose-synthesiser
+    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer
     - --cameras
     - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
     environment:
@@ -207,7 +304,9 @@ services:
       KAGAMI_HOST_CAPTURE: capture
       KAGAMI_HOST_BLOB_TRACKER: blob-tracker
       KAGAMI_HOST_TRIANGULATOR: triangulator
+      KAGAMI_HOST_AFFORDANCE_ENGINE: affordance-engine
       KAGAMI_HOST_POSE_SYNTHESISER: pose-synthesiser
+      KAGAMI_HOST_RENDERER: renderer
       KAGAMI_HOST_RECORDER: recorder
       KAGAMI_CLIENT: recorder
     restart: on-failure
@@ -230,10 +329,5 @@ services:
       timeout: 9s
       retries: 3
       start_period: 60s
-    depends_on:
-    - blob-tracker
-    - capture
-    - pose-synthesiser
-    - triangulator
     profiles:
     - record

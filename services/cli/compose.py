@@ -3,7 +3,7 @@
 One container per process of the graph (a per-camera service gets one per camera), all from the one
 image the ``Dockerfile`` builds.  Containers find each other by service name
 (``KAGAMI_HOST_<SERVICE>``), bind on every interface inside their network
-(``KAGAMI_BIND_HOST=0.0.0.0``) and publish their ports on the host's 127.0.0.1 only, so ``kagami
+(``KAGAMI_BIND_HOST=0.0.0.0``; no start order: ZeroMQ reconnects) and publish their ports on the host's 127.0.0.1 only, so ``kagami
 tap``/``status`` on the host work unchanged and nothing is reachable from outside unless a user
 says so.  Healthchecks read each service's own heartbeat (``kagami status --service``).
 
@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import difflib
 import json
-import logging
 import sys
 from pathlib import Path
 
@@ -28,8 +27,6 @@ import yaml
 from kagami.runtime.config import STATUS_FAMILY, Graph, Instance, _env_key
 from kagami.runtime.errors import KagamiError
 from kagami.runtime.service_main import resolve_rig
-
-log = logging.getLogger("kagami.compose")
 
 IMAGE = "kagami:latest"
 HOME = "/opt/kagami"         # the repository's files in the image (KAGAMI_HOME in the Dockerfile)
@@ -63,19 +60,14 @@ def _ports(graph: Graph, inst: Instance) -> list[int]:
     spec = inst.service
     ports = [_port(graph.bind_endpoint(inst, f)) for f in (STATUS_FAMILY, *spec.outputs)]
     if spec.name == "renderer":
-        ports.append(int(spec.options.get("http_port", RENDERER_HTTP_PORT)))
+        ports.append(int(spec.options.get("web_port", RENDERER_HTTP_PORT)))
     return ports
 
 
 def compose_services(graph: Graph) -> list[str]:
-    """The services that get containers: every one whose module is built in this installation."""
-    out = []
-    for name, spec in graph.services.items():
-        if spec.built:
-            out.append(name)
-        else:
-            log.warning("%s has no container: its module %s is not built yet", name, spec.module)
-    return out
+    """The services that get containers: every one in the graph, built here or not (the file
+    follows pipeline.yaml alone; ``docker-compose up SERVICE...`` starts a part)."""
+    return list(graph.services)
 
 
 def compose_document(graph: Graph, services: list[str], cameras: list[str], default_cameras: str) -> dict:
@@ -104,6 +96,8 @@ def compose_document(graph: Graph, services: list[str], cameras: list[str], defa
             if name == "capture":
                 source = spec.options.get("source", "synthetic")
                 command += ["--options", json.dumps({"source": f"${{KAGAMI_SOURCE:-{source}}}"})]
+            if name == "renderer":  # the live view listens on the container's network, published below
+                command += ["--options", json.dumps({"web_host": "0.0.0.0"})]
             svc: dict = {
                 "image": IMAGE,
                 "build": ".",
@@ -119,9 +113,6 @@ def compose_document(graph: Graph, services: list[str], cameras: list[str], defa
             }
             if inst.name != cname:
                 svc["hostname"] = cname
-            sources = sorted({graph.publisher_of(f).name for f in spec.inputs} & set(services))
-            if sources:
-                svc["depends_on"] = [_container_name(i) for s in sources for i in instances[s]]
             if spec.observer:
                 svc["profiles"] = ["record"]
             doc["services"][cname] = svc

@@ -29,10 +29,10 @@ def test_committed_compose_files_are_what_the_generator_writes():
         assert on_disk == text, f"{name} is stale: run `kagami compose` and commit it"
 
 
-def test_every_built_stage_has_a_container_reached_by_its_service_name():
+def test_every_service_has_a_container_reached_by_its_service_name():
     graph = Graph.load()
     doc = yaml.safe_load((ROOT / "docker-compose.yml").read_text())
-    built = [n for n, s in graph.services.items() if s.built]
+    built = list(graph.services)
     assert set(doc["services"]) == set(built)
     for name, svc in doc["services"].items():
         spec = graph.service(name)
@@ -47,10 +47,7 @@ def test_every_built_stage_has_a_container_reached_by_its_service_name():
         assert any(v.endswith(":/data") for v in svc["volumes"])
         command = svc["command"]
         assert command[:3] == ["kagami", "run-service", name]
-        for family in spec.inputs:  # start after whoever publishes what it reads
-            publisher = graph.publisher_of(family).name
-            if publisher in built:
-                assert publisher in svc["depends_on"]
+        assert ("profiles" in svc) == spec.observer  # the recorder runs only when asked
 
 
 def test_per_camera_replicas_renderer_port_and_observers(tmp_path):
@@ -64,12 +61,12 @@ def test_per_camera_replicas_renderer_port_and_observers(tmp_path):
         "ghost": {"module": "kagami.not_written_yet", "status_port": 16696, "inputs": {"blobs": None}},
     })
     doc = yaml.safe_load(compose.generated_files(g)["docker-compose.yml"])
-    assert set(doc["services"]) == {"capture", "tracker-cam0", "tracker-cam1", "renderer"}  # ghost: not built
+    assert set(doc["services"]) == {"capture", "tracker-cam0", "tracker-cam1", "renderer", "ghost"}
     cam1 = doc["services"]["tracker-cam1"]
     assert cam1["command"][-2:] == ["--replica", "1"] and "127.0.0.1:16710:16710" in cam1["ports"]
     assert cam1["environment"]["KAGAMI_ENDPOINT_BLOBS"] == "tcp://tracker-cam0:16610,tcp://tracker-cam1:16710"
     assert "127.0.0.1:8080:8080" in doc["services"]["renderer"]["ports"]
-    assert doc["services"]["renderer"]["depends_on"] == ["tracker-cam0", "tracker-cam1"]
+    assert doc["services"]["renderer"]["command"][-2:] == ["--options", '{"web_host": "0.0.0.0"}']
 
 
 def test_check_reports_a_stale_file(tmp_path, capsys):
