@@ -21,7 +21,7 @@ objects:
     affordances:
       handshake_agent: {offer: robot_hand, rest: [-0.05, -0.78, 0.90], shoulder: [0, 0, 0.30],
                         links: [0.24, 0.24], engage_m: 0.20, contact_m: 0.03, release_m: 0.12,
-                        reach_speed: 0.35, retreat_speed: 0.25, shake_m: 0.015, lost_s: 1.0,
+                        reach_speed: 0.35, retreat_speed: 0.25, shake_m: 0.03, lost_s: 1.0,
                         link_radius: 0.022, colour: [0.9, 0.55, 0.1, 1]}
 
 places:

@@ -33,9 +33,9 @@ objects:
          rotation: [0.8660254, 0, -0.5, 0], colour: [0.85, 0.85, 0.9, 1]}
       - {name: handle, shape: box, size: [0.015, 0.02, 0.07], at: [0.035, -0.01, 0.065], colour: [0.5, 0.3, 0.2, 1]}
     affordances:
-      graspable: {grasp: [0.04, -0.01, 0.07], reach_radius: 0.04, dwell_s: 0.3, posture: grasp}
+      graspable: {grasp: [0.04, -0.01, 0.07], reach_radius: 0.03, dwell_s: 0.3, posture: grasp, home_snap_m: 0.08}
       pourable: {into: [cup], pour_radius: 0.12, height_range: [0.08, 0.40], tilt_rate_deg_s: 90,
-                 max_tilt_deg: 70, tilt_threshold_deg: 45, flow_rate: 0.45}
+                 max_tilt_deg: 70, tilt_threshold_deg: 45, flow_rate: 0.3}
   cup:
     kind: cup
     position: [-0.22, -0.45, 0.72]        # centre of its base, on the desk
@@ -43,9 +43,9 @@ objects:
       - {name: wall, shape: cylinder, size: [0.04, 0.04, 0.09], at: [0, 0, 0.045], colour: [0.95, 0.95, 0.95, 0.6]}
       - {name: tea, shape: cylinder, size: [0.036, 0.036, 0.001], at: [0, 0, 0.0055], colour: [0.6, 0.35, 0.1, 1]}
     affordances:
-      graspable: {grasp: [0.0, 0.01, 0.08], reach_radius: 0.04, dwell_s: 0.3, posture: grasp}
+      graspable: {grasp: [0.0, 0.01, 0.08], reach_radius: 0.03, dwell_s: 0.3, posture: grasp, home_snap_m: 0.08}
       fillable: {level: 0.0, rim: 0.09, liquid: {radius: 0.036, bottom: 0.005, height: 0.08, colour: [0.6, 0.35, 0.1, 1]}}
-      drinkable: {near_face_m: 0.13, dwell_s: 0.4, sip_rate: 0.35, rearm_m: 0.25}
+      drinkable: {near_face_m: 0.13, dwell_s: 0.4, sip_rate: 0.3, rearm_m: 0.25, lost_near_m: 0.2}
 
 places:
   pour_point: [-0.30, -0.42, 0.96]        # where the teapot hand holds the pot to pour into the cup

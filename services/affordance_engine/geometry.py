@@ -148,3 +148,18 @@ class HandHistory:
         mean = w.mean(axis=0)
         rms = float(np.sqrt(np.mean(np.sum((w - mean) ** 2, axis=1))))
         return mean if rms <= spread_m else None
+
+    def lost_for(self, t_s: float) -> float:
+        """Seconds since the hand was last seen (0 while it is seen; inf if never seen)."""
+        return float("inf") if self.last_seen_s is None else max(0.0, t_s - self.last_seen_s)
+
+    def vanished_near(self, t_s: float, target: np.ndarray, within_m: float, window_s: float) -> bool:
+        """The hand is unseen now, and was last seen within ``within_m`` of ``target`` (3,) and not
+        moving away from it over its last ``window_s`` seconds of sight (it went out of sight there)."""
+        if self.last_seen_s is None or self.lost_for(t_s) <= 0.0 or not self.samples:
+            return False
+        last = self.samples[-1][1]
+        d_last = float(np.linalg.norm(last - target))
+        before = [p for (t, p) in self.samples if t >= self.last_seen_s - window_s]
+        d_first = float(np.linalg.norm(before[0] - target))
+        return d_last <= within_m and d_last <= d_first + 0.005

@@ -36,6 +36,7 @@ TOOLS = {
         "triangulator": "kagami.triangulator.bench:main",
         "pose": "kagami.pose_synthesiser.bench:main",
         "record": "kagami.recorder.bench:main",
+        "affordance": "kagami.affordance_engine.bench:main",
     },
     "calibrate": {
         "cameras": "kagami.calibration.cli:main",
@@ -108,6 +109,10 @@ def cmd_up(args) -> int:
         value = getattr(args, flag)
         if value is not None and value is not False:  # --seed 0 is a seed
             overrides.setdefault("capture", {})[flag] = value
+    if args.scenario and "affordance-engine" in graph.services:  # the engine loads the same scene
+        overrides.setdefault("affordance-engine", {}).setdefault("scene", args.scenario)
+    if args.rate == "max" and "affordance-engine" in graph.services:  # its dwell times: script time
+        overrides.setdefault("affordance-engine", {}).setdefault("clock", "seq")
     source = overrides.get("capture", {}).get("source")
     for kind in ("video:", "mcap:"):
         if isinstance(source, str) and source.startswith(kind):  # paths are the user's, from here

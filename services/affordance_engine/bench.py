@@ -1,0 +1,110 @@
+"""``kagami bench affordance``: each scene performed end to end, with the issue's figures.
+
+For every scene: ``kagami up --scenario NAME --rate max`` runs the whole pipeline (studio ->
+tracker -> triangulator -> affordance engine -> pose synthesiser; not the renderer) on one pass of
+the scene's script, on a private copy of the graph with its ports moved (``--port-offset``) so it
+does not meet another pipeline on this machine, while ``kagami tap`` records events, scene,
+skeleton, truth and effectors.  Printed per scene: the event sequence and the figures of
+:mod:`.figures` (tea fill and homes, door hand-to-arc and angle range, handshake gap, turntable
+angle error), and the events the other scenes' engines fire on this scene's effectors (the goal:
+none).  ``--json`` prints one JSON object per scene instead.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+from kagami.runtime.paths import config_dir
+from kagami.runtime.testing import KagamiProcess, kagami_cmd
+
+from .figures import SCENES, analyse, cross_events
+
+log = logging.getLogger(__name__)
+
+TOPICS = ("events", "scene", "skeleton", "truth", "effectors")
+
+
+def private_pipeline(folder: Path, offset: int) -> Path:
+    """A copy of config/pipeline.yaml with every port moved by ``offset``; its path."""
+    doc = yaml.safe_load((config_dir() / "pipeline.yaml").read_text())
+    doc["cameras"] = str((config_dir() / "cameras" / "studio.yaml").resolve())
+    for spec in doc["services"].values():
+        spec["status_port"] = int(spec["status_port"]) + offset
+        for out in (spec.get("outputs") or {}).values():
+            out["port"] = int(out["port"]) + offset
+    path = folder / "pipeline.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def run_scene(scene: str, offset: int = 1300, timeout_s: float = 240.0, folder: Path | None = None) -> list[dict]:
+    """One pass of ``scene`` through the whole pipeline: the tapped rows (``{topic, seq, body}``)."""
+    folder = Path(folder or tempfile.mkdtemp(prefix=f"kagami-{scene}-"))
+    pipeline = private_pipeline(folder, offset)
+    out = folder / f"{scene}.jsonl"
+    with open(out, "w") as sink:
+        tap_proc = subprocess.Popen(kagami_cmd("tap", *TOPICS, "--json", "--pipeline", str(pipeline),
+                                               "--timeout", "90"), stdout=sink, stderr=subprocess.DEVNULL,
+                                    start_new_session=True)
+        try:
+            time.sleep(1.5)            # the tap connects first, so it misses nothing
+            up = KagamiProcess("up", "--pipeline", str(pipeline), "--scenario", scene, "--rate", "max",
+                               "--set", "capture.loop=false", "--without", "renderer", "--no-table",
+                               "--duration", str(int(timeout_s)))
+            code, text = up.wait(timeout_s + 30)
+            if code != 0 or "capture reached the end of its source" not in text:
+                raise RuntimeError(f"kagami up --scenario {scene} did not finish its script (exit {code}):\n"
+                                   + text[-3000:])
+            time.sleep(1.0)
+        finally:
+            tap_proc.terminate()
+            tap_proc.wait(10)
+    rows = []
+    for line in out.read_text().splitlines():
+        if line.startswith("{"):
+            r = json.loads(line)
+            rows.append({"topic": r["topic"], "seq": r["seq"], "body": r["body"]})
+    return rows
+
+
+def main(argv: list[str]) -> int:
+    p = argparse.ArgumentParser(prog="kagami bench affordance", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--scenario", default="all", help="tea, door, handshake, turntable or all")
+    p.add_argument("--port-offset", type=int, default=1300, help="move the private graph's ports by this")
+    p.add_argument("--json", action="store_true", help="one JSON object per scene")
+    args = p.parse_args(argv)
+    scenes = SCENES if args.scenario == "all" else tuple(args.scenario.split(","))
+    for scene in scenes:
+        t0 = time.perf_counter()
+        rows = run_scene(scene, args.port_offset)
+        fig = analyse(scene, rows)
+        fig["cross_events"] = cross_events(scene, rows)
+        fig["wall_s"] = round(time.perf_counter() - t0, 1)
+        if args.json:
+            print(json.dumps(fig))
+            continue
+        print(f"== {scene}: {fig.pop('ticks')} ticks through the pipeline in {fig.pop('wall_s')} s")
+        print("   events: " + ", ".join(fig.pop("events")))
+        cross = fig.pop("cross_events")
+        for key, value in fig.items():
+            if key != "scene":
+                print(f"   {key}: {value}")
+        print("   other scenes' engines on this script: " +
+              "; ".join(f"{k}: {len(v)} events{' ' + str(v) if v else ''}" for k, v in cross.items()))
+        sys.stdout.flush()
+    return 0
+
+
+if __name__ == "__main__":
+    logging.basicConfig(level=os.environ.get("KAGAMI_LOG", "WARNING"))
+    sys.exit(main(sys.argv[1:]))
