@@ -11,6 +11,7 @@ front edge at y = -0.30 m, docs/contracts.md) is drawn unless ``room=False``.
 """
 from __future__ import annotations
 
+import contextlib
 import logging
 
 import numpy as np
@@ -145,34 +146,64 @@ class RoomRenderer:
         platform.make_uncurrent()
         return color, depth.reshape(h, w)[::-1]
 
-    def masks(self, groups: dict[str, list]) -> dict[str, np.ndarray]:
-        """Where each group of pieces is visible in the picture: ``{name: (H, W) bool}``.
+    def masks(self, groups: dict[str, list], alone: bool = False) -> dict[str, np.ndarray]:
+        """Where each group of pieces is drawn: ``{name: (H, W) bool}``.
 
         A piece is a scene part's node or an avatar slot ``(group, index)`` (from
-        ``avatar.slots_of(prefix)`` / ``parts.nodes_of(prefix)``).  Found by rendering once with the
-        group hidden and comparing: everything else occludes it as in the picture.
+        ``avatar.slots_of(prefix)`` / ``parts.nodes_of(prefix)``).  Found by comparing the picture
+        with one where the group is hidden, so everything else occludes it as in the picture; with
+        ``alone``, by drawing the group with nothing else (where it projects, occluded or not).
         """
-        full = self.render().astype(np.int16)
         out = {}
+        if alone:
+            with self._only([]):
+                empty = self.render().astype(np.int16)
+        else:
+            full = self.render().astype(np.int16)
         for name, pieces in groups.items():
-            saved = []
-            for piece in pieces:
-                if isinstance(piece, tuple):
-                    group, i = piece
-                    saved.append((piece, group.poses[i].copy()))
-                    group.hide(i)
-                else:
-                    saved.append((piece, piece.mesh.is_visible))
-                    piece.mesh.is_visible = False
-            without = self.render().astype(np.int16)
+            if alone:
+                with self._only(pieces):
+                    out[name] = np.abs(self.render().astype(np.int16) - empty).max(axis=-1) > 0
+                continue
+            with self._hidden(pieces):
+                without = self.render().astype(np.int16)
+            out[name] = np.abs(full - without).max(axis=-1) > 0
+        return out
+
+    @contextlib.contextmanager
+    def _hidden(self, pieces: list):
+        saved = []
+        for piece in pieces:
+            if isinstance(piece, tuple):
+                group, i = piece
+                saved.append((piece, group.poses[i].copy()))
+                group.hide(i)
+            else:
+                saved.append((piece, piece.mesh.is_visible))
+                piece.mesh.is_visible = False
+        try:
+            yield
+        finally:
             for piece, state in saved:
                 if isinstance(piece, tuple):
                     piece[0].poses[piece[1]] = state
                     piece[0].dirty = True
                 else:
                     piece.mesh.is_visible = state
-            out[name] = np.abs(full - without).max(axis=-1) > 0
-        return out
+
+    @contextlib.contextmanager
+    def _only(self, pieces: list):
+        keep = {id(p) for p in pieces if not isinstance(p, tuple)}
+        keep_slots = {(id(p[0]), p[1]) for p in pieces if isinstance(p, tuple)}
+        others = [n for n in self.scene.mesh_nodes if n.mesh.is_visible and id(n) not in keep
+                  and not any(n is g.node for g in self.avatar.groups)]
+        others += [(g, i) for g in self.avatar.groups for i in range(len(g.poses)) if (id(g), i) not in keep_slots]
+        with self._hidden(others):
+            room, self._room_node = self._room_node, None   # no room layer either
+            try:
+                yield
+            finally:
+                self._room_node = room
 
     def close(self) -> None:
         self.renderer.delete()

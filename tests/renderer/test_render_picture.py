@@ -1,0 +1,154 @@
+"""The rendered picture itself: the avatar's hands land where the camera model projects them, a
+door part is drawn at its angle, and a frame only moves nodes (no mesh is built per frame)."""
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from kagami.runtime import body
+from kagami.runtime.cameras import Camera, CameraRig
+from kagami.runtime.paths import config_dir
+
+
+from conftest import pose_synthesiser  # noqa: E402
+from kagami.renderer.core import RoomRenderer  # noqa: E402
+from kagami.renderer.drawing import box_corners, wxyz_about_z  # noqa: E402
+from kagami.renderer.viewpoint import viewpoint  # noqa: E402
+
+POSES = [  # face, left hand, right hand (world, metres)
+    ([0.0, -0.09, 1.21], [0.25, -0.30, 0.85], [-0.30, -0.25, 0.95]),
+    ([0.02, -0.10, 1.20], [0.10, -0.45, 0.80], [-0.15, -0.40, 1.05]),
+    ([-0.02, -0.08, 1.22], [0.35, -0.20, 1.10], [-0.28, -0.42, 0.78]),
+]
+
+
+@pytest.fixture(scope="module")
+def skeletons():
+    core = pose_synthesiser()
+    out = []
+    for face, left, right in POSES:
+        points = {"face": {"position": face}, "left_hand": {"position": left}, "right_hand": {"position": right}}
+        for _ in range(3):  # let the warm start settle
+            sk = core.step({"points": points}, 0.0)
+        out.append(sk)
+    return out
+
+
+@pytest.fixture(scope="module")
+def studio_rig():
+    return CameraRig.load(config_dir() / "cameras" / "studio.yaml")
+
+
+@pytest.mark.parametrize("cam_name", ["cam0", "cam1"])
+def test_hands_appear_where_the_camera_model_projects_them(skeletons, studio_rig, cam_name):
+    view = viewpoint(640, 480, rig=studio_rig, name=cam_name)   # the studio camera, as an ideal pinhole
+    room = RoomRenderer(view, body.load(), room=True)
+    try:
+        for sk in skeletons:
+            room.set_skeleton(sk)
+            palms = room.masks({h: room.avatar.slots_of(f"{h}/palm") for h in body.HANDS}, alone=True)
+            seen = room.masks({h: room.avatar.slots_of(f"{h}/") for h in body.HANDS})  # as in the picture
+            for hand in body.HANDS:
+                expected = view.project(np.array([sk["joints"][hand]]), distort=False)[0]
+                ys, xs = np.nonzero(palms[hand])
+                assert xs.size > 60, f"{hand} is hardly drawn ({xs.size} px) from {cam_name}"
+                error = math.hypot(xs.mean() - expected[0], ys.mean() - expected[1])
+                assert error <= 3.0, f"{hand}'s palm drawn {error:.2f} px from its projection in {cam_name}"
+                ys, xs = np.nonzero(seen[hand])
+                assert xs.size > 60, f"{hand} is hidden in the picture from {cam_name}"
+                nearest = np.hypot(xs - expected[0], ys - expected[1]).min()
+                assert nearest <= 3.0, f"the visible {hand} is {nearest:.1f} px from its projection in {cam_name}"
+    finally:
+        room.close()
+
+
+def test_a_rig_viewpoint_scaled_to_another_size_keeps_the_projection(skeletons, studio_rig):
+    view = viewpoint(320, 240, rig=studio_rig, name="cam0")
+    room = RoomRenderer(view, body.load(), room=False)
+    try:
+        room.set_skeleton(skeletons[0])
+        mask = room.masks({"h": room.avatar.slots_of("left_hand/palm")})["h"]
+        ys, xs = np.nonzero(mask)
+        full = studio_rig["cam0"].project(np.array([skeletons[0]["joints"]["left_hand"]]), distort=False)[0]
+        expected = (full + 0.5) / 2 - 0.5   # pixel centres at integers, half the size
+        assert math.hypot(xs.mean() - expected[0], ys.mean() - expected[1]) <= 2.0
+    finally:
+        room.close()
+
+
+def door(angle_deg: float, hinge=(0.30, -0.60, 0.75), width=0.80, thickness=0.04, height=1.0) -> dict:
+    """A door as the affordance engine draws it: one box part turned about its vertical hinge."""
+    a = math.radians(angle_deg)
+    centre = [hinge[0] + math.cos(a) * width / 2, hinge[1] + math.sin(a) * width / 2, hinge[2] + height / 2]
+    return {"name": "door", "t_s": 0.0, "objects": {"door": {
+        "kind": "door", "state": "idle", "held_by": None, "values": {"angle_deg": angle_deg},
+        "parts": [{"name": "panel", "shape": "box", "size": [width, thickness, height], "position": centre,
+                   "rotation": wxyz_about_z(a), "colour": [0.7, 0.5, 0.3, 1.0]}]}}}
+
+
+@pytest.mark.parametrize("angle_deg", [0.0, 25.0, 60.0, 110.0])
+def test_the_door_is_drawn_at_its_angle(angle_deg):
+    top = Camera.look_at("top", (0.2, -0.6, 4.0), (0.2, -0.6, 0.0), image_size=(480, 480), focal_px=900.0,
+                         up=(0.0, 1.0, 0.0))
+    room = RoomRenderer(top, body.load(), room=False)
+    try:
+        scene = door(angle_deg)
+        assert room.set_scene(scene) == []
+        mask = room.masks({"door": room.parts.nodes_of("door/")})["door"]
+        assert mask.sum() > 500
+        part = scene["objects"]["door"]["parts"][0]
+        corners = top.project(box_corners(part["size"], part["position"], part["rotation"]), distort=False)
+        hull = np.zeros_like(mask, dtype=np.uint8)
+        cv2.fillConvexPoly(hull, cv2.convexHull(np.round(corners).astype(np.int32)), 1)
+        iou = (mask & hull.astype(bool)).sum() / (mask | hull.astype(bool)).sum()
+        assert iou > 0.85, f"the door's pixels overlap its projected box only {iou:.2f}"
+        ys, xs = np.nonzero(mask)           # the panel's long axis, in the world (top view: x right, y up)
+        world = np.stack([xs, ys], axis=1).astype(np.float64)
+        centred = world - world.mean(axis=0)
+        axis = np.linalg.svd(centred, full_matrices=False)[2][0]
+        drawn = math.degrees(math.atan2(-axis[1], axis[0])) % 180.0   # image y runs opposite to world y
+        diff = abs((drawn - angle_deg % 180.0 + 90.0) % 180.0 - 90.0)
+        assert diff < 2.0, f"door drawn at {drawn:.1f} deg, its angle is {angle_deg}"
+    finally:
+        room.close()
+
+
+def test_frames_move_nodes_and_never_build_meshes(skeletons):
+    room = RoomRenderer(viewpoint(160, 120), body.load())
+    try:
+        room.set_scene(door(10.0))
+        room.set_skeleton(skeletons[0])
+        first = room.render()
+        built = room.pool.meshes_built
+        for i, angle in enumerate([20.0, 40.0, 80.0]):
+            room.set_scene(door(angle))
+            room.set_skeleton(skeletons[(i + 1) % len(skeletons)])
+            picture = room.render()
+        assert room.pool.meshes_built == built, "a frame built a mesh"
+        assert np.abs(picture.astype(int) - first.astype(int)).sum() > 0, "the picture did not change"
+        room.set_scene(None)                 # everything gone: the parts are hidden, not removed
+        room.set_skeleton(None)
+        empty = room.render()
+        room.set_scene(door(10.0))
+        assert room.pool.meshes_built == built
+        assert not np.array_equal(empty, room.render())
+    finally:
+        room.close()
+
+
+def test_a_bad_part_is_reported_and_the_rest_drawn():
+    room = RoomRenderer(viewpoint(160, 120), body.load(), room=False)
+    try:
+        scene = door(30.0)
+        scene["objects"]["door"]["parts"].append({"name": "knob", "shape": "torus", "size": [1, 1, 1],
+                                                  "position": [0, 0, 0], "rotation": [1, 0, 0, 0]})
+        scene["objects"]["cup"] = {"parts": [{"name": "body", "shape": "cylinder", "size": [0.04, 0.04, float("nan")],
+                                              "position": [0, -0.5, 0.8], "rotation": [1, 0, 0, 0]}]}
+        problems = room.set_scene(scene)
+        assert len(problems) == 2 and "torus" in problems[0] and "size" in problems[1]
+        assert len(room.parts.nodes_of("door/")) == 1
+    finally:
+        room.close()
