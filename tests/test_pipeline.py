@@ -5,9 +5,13 @@ from __future__ import annotations
 import json
 import signal
 
+from kagami.runtime.config import Graph
 from kagami.runtime.testing import run_kagami
 
-STAGES = ["capture", "blob-tracker", "triangulator", "pose-synthesiser"]
+GRAPH = Graph.load()
+# the stages a skeleton passes through, in order (a stage not built yet is skipped by `kagami up`)
+STAGES = [s for s in ("capture", "blob-tracker", "triangulator", "affordance-engine", "pose-synthesiser")
+          if GRAPH.service(s).built]
 
 
 def test_up_runs_the_synthetic_studio_through_every_stage(kagami):
@@ -43,7 +47,8 @@ def test_up_runs_the_synthetic_studio_through_every_stage(kagami):
     for stage in STAGES:
         assert status[stage]["state"] == "running", status[stage]
         assert status[stage]["malformed"] == 0 and status[stage]["published"] > 0, status[stage]
-    assert status["renderer"]["state"] == "down"  # not built yet: skipped, shown as down
+    # the renderer ends the graph once it is built; until then it is skipped and shown as down
+    assert status["renderer"]["state"] == ("running" if GRAPH.service("renderer").built else "down")
 
     up.proc.send_signal(signal.SIGINT)
     code, out = up.wait(15)
@@ -59,6 +64,7 @@ def test_one_tracker_process_per_camera(kagami, tmp_path):
 
     doc = yaml.safe_load((config_dir() / "pipeline.yaml").read_text())
     doc["services"]["blob-tracker"]["replicas"] = "per_camera"
+    doc["cameras"] = str(config_dir() / "cameras" / "studio.yaml")  # the copy lives elsewhere
     path = tmp_path / "pipeline.yaml"
     path.write_text(yaml.safe_dump(doc))
     kagami("up", "--pipeline", str(path), "--only", "capture,blob-tracker", "--duration", "60", "--no-table")
