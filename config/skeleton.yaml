@@ -47,3 +47,17 @@ body:
   upper_arm_radius: 0.045
   forearm_radius: 0.038
   hand_radii: [0.045, 0.020, 0.060]   # palm ellipsoid: width, thickness, length
+
+# Pose synthesis beyond the paper (issue 15; services/pose_synthesiser/swivel.py, relax.py).  Each
+# switch off gives the paper's relaxation alone (the pose synthesiser's options of the same names
+# override these; `kagami bench pose --motion CLIP` compares the two).  Off by default: on captured
+# motion the swivel model brings the elbows 5-20 % closer, but the studio's performer moves its elbows
+# by the paper's own rule, where the model is 4 cm worse (kagami bench pose).
+synthesis:
+  swivel: false         # elbows at the swivel-angle model's angle about the shoulder-hand line
+  # (cos, sin) of the swivel angle = features(u) @ swivel_model, u = (hand - shoulder) / arm length in
+  # the mirrored body frame; fitted on the CMU playground clip and the MocapBank clip of bvhtoolbox
+  # (kagami bench pose --fit-swivel CLIP ... prints a new one)
+  swivel_model: [[0.8127, 0.1101], [0.1549, 0.05679], [0.7083, 0.1317], [0.04722, 0.00684], [-0.2759, -0.4063], [-0.6914, -0.6036], [-0.09333, -0.04465], [0.2351, 0.2639], [-0.08648, 0.0388], [-0.5165, -0.04845], [-0.3513, -0.5608]]
+  continuity: false     # the swivel angle moves from the previous frame's by swivel_follow per frame
+  swivel_follow: 0.8

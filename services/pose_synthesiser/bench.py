@@ -186,6 +186,14 @@ def _parser() -> argparse.ArgumentParser:
                    help="a pose-synthesiser option for this run (repeatable), e.g. elbow_out=0")
     p.add_argument("--plot", metavar="PNG", help="draw the elbow error over time of every scenario")
     p.add_argument("--draw", metavar="PNG", help="draw a few poses (front and side, truth vs result)")
+    p.add_argument("--motion", action="append", metavar="FILE",
+                   help="captured motion instead of the studio (repeatable): a .bvh, or an ASF/AMC pair as "
+                        "skel.asf:clip.amc (or clip.amc with one .asf beside it); compares paper / ours / FABRIK")
+    p.add_argument("--seconds", type=float, default=0.0,
+                   help="with --motion: the first this many seconds of each clip (default 0: all)")
+    p.add_argument("--fit-swivel", action="append", metavar="FILE",
+                   help="fit the swivel-angle model on these clips (as --motion) and print it for "
+                        "config/skeleton.yaml's synthesis.swivel_model")
     return p
 
 
@@ -202,6 +210,8 @@ def main(argv: list[str] | None = None) -> int:
             log.error("--option %r: give KEY=VALUE, e.g. --option elbow_out=0", item)
             return 2
         options[key.strip()] = yaml.safe_load(value)
+    if args.fit_swivel or args.motion:
+        return _captured(args, options)
     scenarios = args.scenario or list(SCENARIOS)
     inputs = "tracker + triangulator" if args.source == "tracker" else f"truth + {args.noise_mm:g} mm noise"
     print(f"pose synthesiser vs FABRIK on the synthetic studio: {', '.join(scenarios)}; points from "
@@ -241,6 +251,23 @@ def main(argv: list[str] | None = None) -> int:
         log.error("%s", exc)
         return 1
     return 0
+
+
+def _captured(args, options: dict) -> int:
+    """``--fit-swivel`` / ``--motion``: the captured-motion modes (:mod:`.bench_motion`)."""
+    from .bench_motion import fit_swivel, run_files
+    options = {k: v for k, v in options.items() if k != "height_m"}
+    try:
+        if args.fit_swivel:
+            print(fit_swivel(args.fit_swivel, args.fps))
+            return 0
+        print(f"pose synthesiser on captured motion: {', '.join(args.motion)}; face and hands exact, "
+              f"{args.fps:g} fps, the clip's own link lengths, pelvis held at the seat facing -Y"
+              + (f", options {', '.join(args.option)}" if args.option else ""))
+        return run_files(args.motion, options, args.fps, args.seconds, args.draw, sys.stdout)
+    except KagamiError as exc:
+        log.error("%s", exc)
+        return 1
 
 
 if __name__ == "__main__":

@@ -80,3 +80,32 @@ def draw_poses(results: dict, path: Path, per_scenario: int = 3, cell: int = 260
     for i, name in enumerate(COLOURS):
         cv2.putText(img, name, (10 + 160 * i, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, COLOURS[name], 1, cv2.LINE_AA)
     return _save(path, img)
+
+
+def draw_motion(results: dict, path: Path, per_clip: int = 3, cell: int = 220) -> Path:
+    """Rows: clips; columns: a few frames (those where the paper's elbows are worst, spread over
+    the clip), each front (x-z) and side (y-z): truth, the paper's relaxation, ours.  ``results``:
+    ``{clip: (frames, skeleton, runs)}`` from :func:`kagami.pose_synthesiser.bench_motion.run_files`."""
+    colours = {"truth": COLOURS["truth"], "paper": COLOURS["relax warm"], "ours": (200, 40, 160)}
+    img = np.full((cell * len(results) + 30, 2 * cell * per_clip, 3), BG, np.uint8)
+    for r, (clip, (frames, sk, runs)) in enumerate(results.items()):
+        ix, links = sk.index, list(zip(sk.link_a, sk.link_b))
+        err = np.asarray(runs["paper"].elbow).mean(axis=1)
+        chunks = np.array_split(np.arange(len(frames)), per_clip)
+        picks = [int(c[np.argmax(err[c])]) for c in chunks if len(c)]
+        centre = np.mean([f["pelvis"] for _, f in frames], axis=0)
+        for c, i in enumerate(picks):
+            t, truth = frames[i]
+            tp = sk.pose_array({n: truth[n] for n in sk.names}) - centre * [1, 1, 0]
+            for v, axes in enumerate(((0, 0, 1.0), (1, 1, -1.0))):
+                ox, oy = (2 * c + v) * cell + cell // 2, 30 + r * cell + cell // 2
+                for name, pose in (("truth", tp), ("paper", runs["paper"].poses[i] - centre * [1, 1, 0]),
+                                   ("ours", runs["ours"].poses[i] - centre * [1, 1, 0])):
+                    _draw_pose(img, pose + [0, 0, 0.9 - centre[2] - 0.3], ix, links, (ox, oy), cell / 1.5, axes,
+                               colours[name])
+                cv2.putText(img, f"{clip[:18]} {t:.1f}s {'front' if v == 0 else 'side'}",
+                            (ox - cell // 2 + 5, oy - cell // 2 + 14), cv2.FONT_HERSHEY_SIMPLEX, 0.38, INK, 1,
+                            cv2.LINE_AA)
+    for i, name in enumerate(colours):
+        cv2.putText(img, name, (10 + 120 * i, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, colours[name], 1, cv2.LINE_AA)
+    return _save(path, img)

@@ -34,6 +34,8 @@ import numpy as np
 
 from kagami.runtime.body import Skeleton
 
+from . import swivel as swivel_mod
+
 log = logging.getLogger(__name__)
 
 GRAVITY = np.array([0.0, 0.0, -1.0])
@@ -57,6 +59,11 @@ class RelaxParams:
     soft_pull: fraction per sweep by which a soft (unreachable) target pulls its joint.
     settle_m: the loop stops once no joint moved more than this in a sweep.
     final_projection: set every length exactly at the end (off only to test the loop alone).
+    swivel_model: (11, 2) coefficients of the swivel-angle model (:mod:`.swivel`), or None (the
+        paper: the elbow goes where gravity and the links put it).  With a model, an elbow whose
+        hand is pinned is placed each sweep at the model's angle about the shoulder-hand line.
+    swivel_follow: motion continuity, (0, 1]: the fraction by which the swivel angle moves from the
+        previous frame's toward the model's each frame (1: no smoothing).
     """
 
     max_iterations: int = 200
@@ -74,6 +81,8 @@ class RelaxParams:
     soft_pull: float = 0.5
     time_cap_s: float = 0.02
     final_projection: bool = True
+    swivel_model: tuple | None = None
+    swivel_follow: float = 1.0
 
 
 @dataclasses.dataclass
@@ -178,6 +187,7 @@ class Relaxer:
         self._colliders = [(j, arm[5]) for arm in self.arms for j in (arm[1], arm[2])]
         self._written = sorted({j for j, *_ in self._torso_all} | {j for j, _ in self._colliders})
         self._cache: dict = {}
+        self.prev_phi: dict[int, float] = {}          # elbow -> last frame's swivel angle (radians)
 
     def _matrices(self, key: tuple) -> tuple:
         """For the pinned joints ``key`` (sorted indices): (N, L) correction matrix G (link vectors
@@ -286,6 +296,23 @@ class Relaxer:
             if moved:
                 Q[e] = [S[0] + t * ax + px, S[1] + t * ay + py, S[2] + t * az + pz]
 
+    def _swivel(self, Q, frame, pinned, free, phis: dict) -> None:
+        """Each free elbow of a pinned hand onto the swivel model's angle (continuity: moved from the
+        previous frame's angle by ``swivel_follow``); the angles used are left in ``phis``."""
+        W, k = self.p.swivel_model, self.p.swivel_follow
+        for s, e, h, l1, l2, sign in self.arms:
+            if not (pinned[h] and free[e]):
+                continue
+            phi = None
+            prev = self.prev_phi.get(e)
+            if prev is not None and k < 1.0:
+                _, target = swivel_mod.elbow(Q[s], Q[h], l1, l2, frame, sign, W)
+                phi = prev + k * math.remainder(target - prev, math.tau)
+            E, phi = swivel_mod.elbow(Q[s], Q[h], l1, l2, frame, sign, W, phi)
+            if E is not None:
+                Q[e] = E
+                phis[e] = phi
+
     def _clamp_reach(self, Q, pinned) -> None:
         """A pinned hand its arm cannot reach from the (placed) shoulder — too far, or too close to
         fold onto — is moved to the nearest point the arm reaches on the shoulder -> hand line: the
@@ -348,6 +375,9 @@ class Relaxer:
         P = np.array(Q)
         grav = self._elbow_gravity(grav0, frame, free_l)     # the body turns little within a frame
         rows = self._written
+        if p.swivel_model is not None:
+            rows = sorted(set(rows) | set(self.elbows))
+        phis: dict[int, float] = {}
         settled = False
         it = 0
         while it < p.max_iterations:
@@ -363,6 +393,8 @@ class Relaxer:
             frame = self._place_torso(Q, fwd, p.facing_stiffness, pinned)
             self._collide_torso(Q, frame, free_l)
             self._elbow_hinge(Q, frame, free_l)
+            if p.swivel_model is not None:
+                self._swivel(Q, frame, pinned, free_l, phis)
             P[rows] = [Q[j] for j in rows]
             if np.abs(P - prev).max() < p.settle_m:
                 settled = True
@@ -372,6 +404,7 @@ class Relaxer:
         if p.final_projection:
             P = self.project(P, pinned, fwd)
         residual = float(np.abs(self.sk.link_errors(P)).max())
+        self.prev_phi = phis
         return RelaxResult(P, it, residual, settled and residual <= p.tolerance_m, settled)
 
     def project(self, P: np.ndarray, pinned, fwd=(0.0, -1.0, 0.0)) -> np.ndarray:

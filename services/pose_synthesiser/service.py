@@ -13,25 +13,37 @@ A malformed message is counted in ``malformed`` and skipped; an unknown posture 
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 
 from kagami.runtime.errors import KagamiError
 
-from .synthesis import DEFAULTS, PoseSynthesiser
+from . import synthesis
+from .synthesis import PoseSynthesiser
 
 log = logging.getLogger(__name__)
 
-OPTIONS = {**DEFAULTS, "targets_timeout_s": 0.5}
+
+@dataclasses.dataclass(frozen=True)
+class Options(synthesis.Options):
+    """The core's options (:class:`kagami.pose_synthesiser.synthesis.Options`) and the shell's."""
+
+    targets_timeout_s: float = 0.5     # effectors are skipped this long after a targets message, s
 
 
-def build(options: dict) -> PoseSynthesiser:
+OPTIONS = Options
+
+
+def build(options: Options) -> PoseSynthesiser:
     """The core for these options (raises ConfigError on a bad option)."""
-    return PoseSynthesiser({k: options[k] for k in DEFAULTS if k in options})
+    core_fields = {f.name for f in dataclasses.fields(synthesis.Options)}
+    return PoseSynthesiser(synthesis.Options(**{k: v for k, v in dataclasses.asdict(options).items()
+                                                if k in core_fields}))
 
 
 def run(node, ctx) -> None:
     core = build(ctx.options)
-    timeout_ns = int(float(ctx.options.get("targets_timeout_s", 0.5)) * 1e9)
+    timeout_ns = int(ctx.options.targets_timeout_s * 1e9)
     last_targets_ns = None
     for msg in node.messages():
         if msg.family == "targets":

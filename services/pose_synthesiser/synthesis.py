@@ -18,38 +18,92 @@ returns is NaN.
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
+import yaml
 
 from kagami.runtime.errors import ConfigError, MessageError
 
 from kagami.runtime import body as skeleton_mod
+from kagami.runtime.options import resolve as resolve_options
+from . import swivel as swivel_mod
 from .fitting import Fitter
 from .postures import HANDS, Postures
 from .relax import RelaxParams, Relaxer, RelaxResult, _sub, body_frame
 
 log = logging.getLogger(__name__)
 
-DEFAULTS = {
-    "height_m": None,          # None: estimate from the face over the first `height_window_s`
-    "height_window_s": 2.0,
-    "seated": True,            # pin the pelvis at the (scaled) configured seat position
-    "max_iterations": 200,
-    "tolerance_m": 0.001,      # largest link-length error accepted
-    "hold_s": 0.5,             # how long a lost hand holds its place before it hangs
-    "gravity_step": 0.01,      # Δg, metres per sweep
-    "stiffness": 1.0,          # K·Δf, fraction of a link's error corrected per sweep
-    "time_cap_s": 0.02,        # the solve never takes longer than this
-    "reach_tol_m": 0.01,       # a hand within this of its target has reached it
-    "elbow_out": 0.2,          # an elbow's weight leans this much outward ... (0, 0: plain gravity)
-    "elbow_back": 0.15,        # ... and back: a relaxed arm hangs slightly abducted
-    "face_heading": "pelvis",  # how the face's look direction is estimated: pelvis | torso
-    "torso_follows_face": 0.4, # the torso's yaw prior turns this fraction of the face's heading
-    "skeleton": None,          # skeleton file (relative to config/); None: config/skeleton.yaml
-}
+@dataclasses.dataclass(frozen=True)
+class Options:
+    """The pose synthesiser's options (config/pipeline.yaml ``options``, ``--set``)."""
+
+    height_m: float | None = None      # user height, m; None: estimated from the face over height_window_s
+    height_window_s: float = 2.0       # how long the height estimate watches the face, s
+    seated: bool = True                # pin the pelvis at the (scaled) configured seat position
+    max_iterations: int = 200          # relaxation sweeps per frame, at most
+    tolerance_m: float = 0.001         # largest link-length error accepted, m
+    hold_s: float = 0.5                # how long a lost hand holds its place before it hangs, s
+    gravity_step: float = 0.01         # Δg, m per sweep
+    stiffness: float = 1.0             # K·Δf, fraction of a link's error corrected per sweep, (0, 1]
+    time_cap_s: float = 0.02           # the solve never takes longer than this, s
+    reach_tol_m: float = 0.01          # a hand within this of its target has reached it, m
+    elbow_out: float = 0.2             # an elbow's weight leans this much outward ... (0, 0: plain gravity)
+    elbow_back: float = 0.15           # ... and back: a relaxed arm hangs slightly abducted
+    face_heading: Literal["pelvis", "torso"] = "pelvis"   # how the face's look direction is estimated
+    torso_follows_face: float = 0.4    # the torso's yaw prior turns this fraction of the face's heading
+    skeleton: str | None = None        # skeleton file (relative to config/); None: config/skeleton.yaml
+    # beyond the paper (issue 15); None: as config/skeleton.yaml's `synthesis` section says
+    swivel: bool | None = None         # elbows at the swivel-angle model's angle about the shoulder-hand line
+    continuity: bool | None = None     # the swivel angle moves smoothly from frame to frame
+
+    def __post_init__(self):
+        if not (0.0 < self.stiffness <= 1.0 and self.max_iterations >= 1 and self.tolerance_m > 0
+                and self.gravity_step >= 0 and self.time_cap_s > 0 and self.hold_s >= 0):
+            raise ConfigError("pose-synthesiser: need 0 < stiffness <= 1, max_iterations >= 1, tolerance_m > 0, "
+                              "gravity_step >= 0, time_cap_s > 0 and hold_s >= 0")
+
+
+DEFAULTS = {f.name: f.default for f in dataclasses.fields(Options)}
+
+
+def _skeleton_path(path: str | None) -> Path:
+    from kagami.runtime.paths import config_dir
+    if path is None:
+        return skeleton_mod.default_path()
+    return Path(path) if Path(path).is_absolute() else config_dir() / path
+
+
+def _synthesis_settings(path: str | None) -> dict:
+    """The skeleton file's ``synthesis`` section (the additions beyond the paper), checked."""
+    file = _skeleton_path(path)
+    try:
+        doc = yaml.safe_load(file.read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise ConfigError(f"{file}: cannot read the skeleton ({exc}); check the file exists and is YAML") from exc
+    sec = doc.get("synthesis") or {}
+    out = {"swivel": bool(sec.get("swivel", False)), "continuity": bool(sec.get("continuity", False)),
+           "swivel_follow": float(sec.get("swivel_follow", 1.0)), "swivel_model": None}
+    model = sec.get("swivel_model")
+    if model is not None:
+        try:
+            W = np.asarray(model, dtype=np.float64)
+        except (TypeError, ValueError):
+            W = np.zeros(0)
+        if W.shape != (swivel_mod.N_FEATURES, 2) or not np.all(np.isfinite(W)):
+            raise ConfigError(f"{file}: synthesis.swivel_model must be {swivel_mod.N_FEATURES} rows of 2 numbers "
+                              "(refit with kagami bench pose --fit-swivel CLIP)")
+        out["swivel_model"] = tuple(tuple(float(v) for v in row) for row in W)
+    elif out["swivel"]:
+        raise ConfigError(f"{file}: synthesis.swivel is on but synthesis.swivel_model is missing; "
+                          "fit one with kagami bench pose --fit-swivel CLIP")
+    if not 0.0 < out["swivel_follow"] <= 1.0:
+        raise ConfigError(f"{file}: synthesis.swivel_follow must be in (0, 1], got {out['swivel_follow']}")
+    return out
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -93,33 +147,28 @@ def parse_points(points) -> dict[str, np.ndarray | None]:
 class PoseSynthesiser:
     """The stateful per-frame core (one per service); see the module docstring."""
 
-    def __init__(self, options: dict | None = None):
-        opts = dict(DEFAULTS)
-        unknown = set(options or {}) - set(DEFAULTS)
-        if unknown:
-            raise ConfigError(f"unknown pose-synthesiser options {sorted(unknown)}; known: {sorted(DEFAULTS)}")
-        opts.update(options or {})
-        self.opts = opts
-        try:
-            self.params = RelaxParams(max_iterations=int(opts["max_iterations"]),
-                                      tolerance_m=float(opts["tolerance_m"]), gravity_step=float(opts["gravity_step"]),
-                                      stiffness=float(opts["stiffness"]), time_cap_s=float(opts["time_cap_s"]),
-                                      elbow_out=float(opts["elbow_out"]), elbow_back=float(opts["elbow_back"]))
-            for key in ("hold_s", "reach_tol_m", "height_window_s", "torso_follows_face"):
-                opts[key] = float(opts[key])
-        except (TypeError, ValueError) as exc:
-            raise ConfigError(f"pose-synthesiser: a numeric option is not a number ({exc}); "
-                              "check its options in config/pipeline.yaml or --set") from exc
-        p = self.params
-        if not (0.0 < p.stiffness <= 1.0 and p.max_iterations >= 1 and p.tolerance_m > 0
-                and p.gravity_step >= 0 and p.time_cap_s > 0 and opts["hold_s"] >= 0):
-            raise ConfigError("pose-synthesiser: need 0 < stiffness <= 1, max_iterations >= 1, tolerance_m > 0, "
-                              "gravity_step >= 0, time_cap_s > 0 and hold_s >= 0")
+    def __init__(self, options: dict | None = None, skeleton: skeleton_mod.Skeleton | None = None):
+        """``options``: see DEFAULTS; ``skeleton``: a body to use instead of the skeleton file
+        (e.g. a captured clip's, :meth:`kagami.mocap.Motion.skeleton`), scaled by ``height_m``."""
+        if not isinstance(options, Options):
+            options = resolve_options("pose-synthesiser", Options, options or {}, where="the options given")
+        self.options = options
+        opts = self.opts = dataclasses.asdict(options)
         path = opts["skeleton"]
-        if path is not None and not Path(path).is_absolute():
-            from kagami.runtime.paths import config_dir
-            path = config_dir() / path
-        self.base = skeleton_mod.load(path)
+        self.synthesis = _synthesis_settings(path)
+        on = {k: (self.synthesis.get(k, False) if opts[k] is None else opts[k])
+              for k in ("swivel", "continuity")}
+        self.features = on
+        if on["swivel"] and self.synthesis["swivel_model"] is None:
+            raise ConfigError("pose-synthesiser: swivel is on but the skeleton file has no synthesis.swivel_model; "
+                              "fit one with kagami bench pose --fit-swivel CLIP")
+        self.params = RelaxParams(max_iterations=opts["max_iterations"], tolerance_m=opts["tolerance_m"],
+                                  gravity_step=opts["gravity_step"], stiffness=opts["stiffness"],
+                                  time_cap_s=opts["time_cap_s"], elbow_out=opts["elbow_out"],
+                                  elbow_back=opts["elbow_back"],
+                                  swivel_model=self.synthesis["swivel_model"] if on["swivel"] else None,
+                                  swivel_follow=self.synthesis["swivel_follow"] if on["continuity"] else 1.0)
+        self.base = skeleton if skeleton is not None else skeleton_mod.load(_skeleton_path(path))
         self.estimator = None
         height = opts["height_m"]
         if height is None:
