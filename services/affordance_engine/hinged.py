@@ -88,6 +88,7 @@ class Hinged(Affordance):
                     o.held_by, o.state = hand, "engaged"
                     tick.owner[hand] = o.id
                     tick.emit("door_engage", o.id, hand, angle_deg=round(q, 2))
+                    tick.constrain(hand, knob, self.p["posture"])
                     break
         else:
             hand = o.held_by

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from helpers import Driver, engine
+from aff_helpers import Driver, engine
 
 TEAPOT_HANDLE = np.array([-0.62, -0.19, 1.00])
 CUP_GRASP = np.array([-0.22, -0.44, 0.80])
