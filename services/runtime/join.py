@@ -86,12 +86,15 @@ class ViewJoiner:
         expect_window: a learned stream stays expected while it delivered to one of this many of
             the latest emitted groups.
         max_pending: most groups held at once (the oldest leaves early, as superseded).
+        restart_gap: join="seq": a view this many ticks behind the last group that left means the
+            source restarted (counted in ``source_restarts``); the joiner starts afresh.
         primary: the stream kind whose absence makes a camera a late view (``late_views``).
     """
 
     def __init__(self, join: str = "seq", deadline_ms: float = 40.0, stamp_tolerance_ms: float = 15.0,
                  cameras: Iterable[str] | None = None, kinds: Iterable[str] = ("blobs",),
-                 expect_window: int = 5, max_pending: int = 16, primary: str = "blobs"):
+                 expect_window: int = 5, max_pending: int = 16, primary: str = "blobs",
+                 restart_gap: int = 30):
         if join not in ("seq", "stamp"):
             raise ValueError(f"join must be 'seq' or 'stamp', got {join!r}")
         self.join = join
@@ -100,6 +103,7 @@ class ViewJoiner:
         self.expect_window = int(expect_window)
         self.max_pending = int(max_pending)
         self.primary = primary
+        self.restart_gap = int(restart_gap)
         self.pending: list[Group] = []           # in key order
         # stream -> index of the last group it fed (the given cameras count as just seen)
         self._last_seen: dict[tuple[str, str], int] = {(c, k): 0 for c in (cameras or ()) for k in kinds}
@@ -107,7 +111,7 @@ class ViewJoiner:
         self._last_key: int | None = None
         self.counters = {"groups": 0, "complete": 0, "deadline": 0, "superseded": 0,
                          "flush": 0,
-                         "late_dropped": 0, "duplicates": 0, "late_streams": 0}
+                         "late_dropped": 0, "duplicates": 0, "late_streams": 0, "source_restarts": 0}
 
     # --- what is expected ---------------------------------------------------------------------
     def expected(self) -> set[tuple[str, str]]:
@@ -142,8 +146,20 @@ class ViewJoiner:
             return view.seq <= self._last_key
         return view.stamp_ns <= self._last_key + self.tolerance_ns
 
+    def _source_restarted(self, view: View) -> bool:
+        """join="seq": a view more than ``restart_gap`` ticks behind the last group that left means
+        the source restarted (a new capture process counts from 0): start afresh instead of
+        dropping every view as late until the new count passes the old one."""
+        if self.join != "seq" or self._last_key is None or view.seq >= self._last_key - self.restart_gap:
+            return False
+        log.info("seq %d after %d: the source restarted; joining afresh", view.seq, self._last_key)
+        self.counters["source_restarts"] += 1
+        self.pending, self._last_key = [], None
+        return True
+
     def add(self, view: View, now_ns: int) -> list[Group]:
         """Add one view; returns the groups that left because of it (in capture order)."""
+        self._source_restarted(view)
         if self._is_late(view):
             self.counters["late_dropped"] += 1
             self._last_seen[(view.camera, view.kind)] = self._emitted  # still a live stream
