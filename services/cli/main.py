@@ -9,6 +9,7 @@
     kagami calibrate cameras|skin  kagami studio export
     kagami record -o F.mcap        record every stream (kagami up --record F.mcap does it too)
     kagami replay F.mcap           republish a recording;  kagami export F.mcap --format csv|jsonl|bvh|foxglove
+    kagami snapshot -o view.png    the renderer's current picture (the live view: http://127.0.0.1:8080/)
 """
 from __future__ import annotations
 
@@ -37,6 +38,7 @@ TOOLS = {
         "pose": "kagami.pose_synthesiser.bench:main",
         "record": "kagami.recorder.bench:main",
         "affordance": "kagami.affordance_engine.bench:main",
+        "render": "kagami.renderer.bench:main",
     },
     "calibrate": {
         "cameras": "kagami.calibration.cli:main",
@@ -52,6 +54,7 @@ DIRECT = {
     "record": "kagami.recorder.cli:record_main",
     "replay": "kagami.recorder.cli:replay_main",
     "export": "kagami.recorder.cli:export_main",
+    "snapshot": "kagami.renderer.snapshot:main",
 }
 
 # `kagami up` flags that set an option of the capture service
@@ -119,6 +122,8 @@ def cmd_up(args) -> int:
             overrides["capture"]["source"] = kind + str(Path(source[len(kind):]).resolve())
     if args.record:
         overrides.setdefault("recorder", {})["output"] = str(Path(args.record).resolve())
+    if args.video:
+        overrides.setdefault("renderer", {})["video"] = str(Path(args.video).resolve())
     if args.rate not in (None, "max"):
         try:
             overrides["capture"]["rate"] = float(args.rate)
@@ -141,9 +146,23 @@ def cmd_up(args) -> int:
     title = f"kagami up: {', '.join(services)}" + (f" on {source or default_source}" if (source or default_source) else "")
     if overrides.get("capture", {}).get("scenario"):
         title += f" ({overrides['capture']['scenario']})"
+    live = _live_view_address(graph, services, overrides)
+    if live:
+        title += f"  live view: {live}"
+        print(f"kagami up: the live view is at {live}", flush=True)
     sup = Supervisor(graph, services, cameras_path=cameras, overrides=overrides, duration_s=args.duration,
                      table=table, log_dir=log_dir, pipeline_path=args.pipeline, title=title)
     return sup.run()
+
+
+def _live_view_address(graph, services: list[str], overrides: dict) -> str | None:
+    """The renderer's live-view address, or None when the renderer does not run or serves none."""
+    if "renderer" not in services:
+        return None
+    opts = {**graph.service("renderer").options, **overrides.get("renderer", {})}
+    if opts.get("web") is False:
+        return None
+    return f"http://{opts.get('web_host', '127.0.0.1')}:{opts.get('web_port', 8080)}/"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -164,6 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument("--only", help="comma-separated services to run (the rest may be replaced)")
     up.add_argument("--without", help="comma-separated services not to run")
     up.add_argument("--set", action="append", metavar="SERVICE.KEY=VALUE", help="override a service option")
+    up.add_argument("--video", metavar="OUT.mp4", help="write the rendered room of the run to this video file")
     up.add_argument("--no-table", action="store_true", help="log status lines instead of a live table")
     up.add_argument("--log-dir", help="write each service's log to DIR/<service>.log")
     up.add_argument("--pipeline", help="pipeline.yaml (default: config/pipeline.yaml)")
@@ -174,6 +194,7 @@ def build_parser() -> argparse.ArgumentParser:
     rs.set_defaults(func=lambda a: __import__("kagami.runtime.service_main", fromlist=["main"]).main(a.rest))
 
     for verb, help_text in (("record", "record streams into an MCAP file"), ("replay", "republish a recording"),
+                            ("snapshot", "save the renderer's current picture of the room (PNG)"),
                             ("export", "a recording as csv | jsonl | bvh | foxglove")):
         sub.add_parser(verb, help=help_text, add_help=False)  # handled by _dispatch_early
 
