@@ -18,6 +18,11 @@ cameras: cameras/studio.yaml   # relative to this file
 bind_host: 127.0.0.1
 heartbeat_s: 1.0
 liveness_s: 10.0   # a service silent this long (stopped, deadlocked) is killed and restarted by `kagami up`
+max_message_bytes: 67108864   # ZMQ_MAXMSGSIZE: a larger frame is not sent, and refused (counted) on receipt
+security:                     # who may connect (docs/deploy.md); KAGAMI_CURVE=1 turns it on without editing
+  curve: false                # true: CurveZMQ on every socket; only keys in <keys>/public_keys may connect
+  keys: ../keys               # written by `kagami keys` (relative to this file); KAGAMI_KEYS_DIR overrides
+  clients: [tap, ops]         # key pairs for tools (tap, status, accuracy, record); KAGAMI_CLIENT picks one
 
 services:
   capture:

@@ -95,6 +95,9 @@ def cmd_tap(args) -> int:
                 last_report = now
                 for line in meter.report():
                     print(line, file=out, flush=True)
+            for endpoint in sub.check_links():  # libzmq dropped it for a frame over max_message_bytes
+                print(f"kagami tap: {endpoint} sent a frame over max_message_bytes or broke the protocol; "
+                      "reconnected (messages sent meanwhile are lost)", file=sys.stderr, flush=True)
             if not sub.wait(0.1):
                 continue
             frames = sub.recv_frames_nowait()

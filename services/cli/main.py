@@ -198,11 +198,12 @@ def build_parser() -> argparse.ArgumentParser:
                             ("export", "a recording as csv | jsonl | bvh | foxglove")):
         sub.add_parser(verb, help=help_text, add_help=False)  # handled by _dispatch_early
 
-    from . import accuracy, compose, inspect as inspect_cmds
+    from . import accuracy, compose, inspect as inspect_cmds, keys
 
     inspect_cmds.add_parsers(sub)
     accuracy.add_parser(sub)
     compose.add_parser(sub)
+    keys.add_parser(sub)
 
     for verb, names in TOOLS.items():
         tp = sub.add_parser(verb, help=f"{verb}: {' | '.join(names)}", add_help=False)

@@ -13,6 +13,7 @@ import os
 from pathlib import Path
 
 
+from . import bus, security as security_mod
 from .errors import ConfigError
 from .paths import project_root
 from .schemas import validate_document
@@ -127,7 +128,9 @@ class Graph:
         root = project_root()
         path = Path(path) if path else root / "config" / "pipeline.yaml"
         doc = load_yaml(path, "the pipeline file", required=("services",))
-        return cls(doc, source=str(path), root=root, folder=path.parent)
+        graph = cls(doc, source=str(path), root=root, folder=path.parent)
+        bus.follow_graph(graph.security_for)  # a tool's sockets use its client key (CurveZMQ on)
+        return graph
 
     # --- lookups ----------------------------------------------------------------------------
     def service(self, name: str) -> ServiceSpec:
@@ -233,3 +236,51 @@ class Graph:
         p = Path(path)
         return p if p.is_absolute() else (self.folder / p)
 
+
+    # --- who may connect (CurveZMQ) and how large a message may be -----------------------------
+    def keys_dir(self) -> Path:
+        """Where ``kagami keys`` writes and every process reads the CurveZMQ keys:
+        ``KAGAMI_KEYS_DIR``, else ``security.keys`` (relative to this file), else ``keys/``."""
+        env = os.environ.get("KAGAMI_KEYS_DIR")
+        if env:
+            return Path(env)
+        keys = (self.doc.get("security") or {}).get("keys")
+        return self.resolve_path(keys) if keys else self.root / "keys"
+
+    def key_names(self) -> list[str]:
+        """Every identity that gets a key pair: the services, then ``security.clients``."""
+        clients = list((self.doc.get("security") or {}).get("clients") or ["tap"])
+        clash = sorted(set(clients) & set(self.services))
+        if clash:
+            raise ConfigError(f"{self.source}: security.clients {clash} are also service names; name clients apart")
+        return [*self.services, *clients]
+
+    def service_at_port(self, replicas: int = 16) -> dict[int, str]:
+        """Port -> the service that binds it (status and outputs, replicas 0..replicas-1)."""
+        out = {}
+        for spec in self.services.values():
+            n = replicas if spec.replicas == "per_camera" else 1
+            for port in (spec.status_port, *(o.port for o in spec.outputs.values())):
+                for k in range(n):
+                    out[port + REPLICA_PORT_STRIDE * k] = spec.name
+        return out
+
+    def security_for(self, identity: str | None = None) -> "security_mod.Security":
+        """How this process's sockets talk: as the service ``identity``, or (None) as a tool, whose
+        client is ``KAGAMI_CLIENT`` or the first of ``security.clients``.
+
+        Raises:
+            ConfigError when CurveZMQ is on and a key is missing (run ``kagami keys``).
+        """
+        doc = self.doc.get("security") or {}
+        max_bytes = int(self.doc.get("max_message_bytes", security_mod.DEFAULT_MAX_MESSAGE_BYTES))
+        if not security_mod.curve_enabled(doc.get("curve", False)):
+            return security_mod.Security(max_message_bytes=max_bytes)
+        keys = self.keys_dir()
+        names = self.key_names()
+        name = identity or os.environ.get("KAGAMI_CLIENT") or names[len(self.services)]
+        return security_mod.Security(
+            identity=security_mod.load_pair(keys, name),
+            server_keys={s: security_mod.load_public(keys, s) for s in self.services},
+            service_at_port=self.service_at_port(), public_dir=keys / security_mod.PUBLIC_DIR,
+            max_message_bytes=max_bytes)

@@ -17,7 +17,7 @@ import threading
 import time
 from typing import Callable, Iterator
 
-from .bus import FlowWatch, Publisher, Subscriber
+from .bus import FlowWatch, OversizeError, Publisher, Subscriber
 from .errors import ConfigError, KagamiError, MessageError
 from .messages import Message, decode
 from .status import StatusCounters
@@ -193,16 +193,26 @@ class Node(BaseNode):
         if pub is None:
             raise ConfigError(f"{self.instance} publishes {msg.topic!r}, but its outputs in "
                               f"config/pipeline.yaml are {sorted(self._publishers)}")
-        pub.send(msg)
+        try:
+            pub.send(msg)
+        except OversizeError as exc:
+            self._refuse_oversize(exc)
         self._end_work()
         self._heartbeat_if_due()
+
+    def _refuse_oversize(self, exc: OversizeError) -> None:
+        self.count("oversize_dropped")
+        self.report_error("oversize", str(exc))
 
     def _emit_frames(self, topic: str, frames: list) -> None:
         family = topic.split("/", 1)[0]
         pub = self._publishers.get(family)
         if pub is None:
             raise ConfigError(f"{self.instance} publishes {topic!r}, but its outputs are {sorted(self._publishers)}")
-        pub.send_frames(frames)
+        try:
+            pub.send_frames(frames)
+        except OversizeError as exc:
+            self._refuse_oversize(exc)
         self._heartbeat_if_due()
 
     def heartbeat(self) -> None:
@@ -217,6 +227,14 @@ class Node(BaseNode):
             self.heartbeat()
 
     # --- receiving --------------------------------------------------------------------------
+    def _check_links(self) -> None:
+        """Reconnect inputs that libzmq dropped for good (see kagami.runtime.bus), counted."""
+        for endpoint in self._sub.check_links():
+            self.count("connections_dropped")
+            self.report_error("oversize", f"{endpoint} sent a frame over max_message_bytes "
+                              f"({self._sub.security.max_message_bytes}) or broke the protocol: libzmq dropped "
+                              "the connection; reconnected (what it sent meanwhile is lost)")
+
     def _drain(self) -> list[Message]:
         """Everything queued now, decoded; latest wins per topic where the policy says so."""
         pending: list[Message] = []
@@ -251,6 +269,7 @@ class Node(BaseNode):
         while self.running:
             self._end_work()
             self._heartbeat_if_due()
+            self._check_links()
             wait = min(_STOP_POLL_S, max(0.0, self._next_beat - time.monotonic()))
             if timeout_s is not None:
                 wait = min(wait, max(0.0, idle_since + timeout_s - time.monotonic()))

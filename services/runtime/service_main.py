@@ -14,6 +14,7 @@ import os
 import sys
 from pathlib import Path
 
+from .bus import use_security
 from .cameras import CameraRig
 from .config import Graph
 from .context import ServiceContext, resolve_options
@@ -48,6 +49,7 @@ def resolve_rig(graph: Graph, cameras_path: str | None) -> tuple[CameraRig, Path
 def build(args) -> tuple[Node, ServiceContext, object]:
     graph = Graph.load(args.pipeline)
     spec = graph.service(args.service)
+    use_security(graph.security_for(spec.name))  # its own key pair (CurveZMQ on), max_message_bytes
     module = load_service_module(spec.module)
     rig, rig_path = resolve_rig(graph, args.cameras)
     graph.check_for_cameras(rig.names)
