@@ -3,9 +3,10 @@
 Both draw the same meshes at the same poses every frame: the room, the avatar (moving: a cycle of
 skeletons from the real pose synthesiser) and a scene of parts (a door turning, a cup, a teapot).
 *bare* is what a first pyrender program does: one node per piece, ``OffscreenRenderer.render``
-(colour and depth), poses set per frame.  *kagami* is :class:`~kagami.renderer.core.RoomRenderer`
-(instanced avatar pieces, the static room drawn once per viewpoint); *+jpeg* adds the encoding the
-service publishes.  Blocks of frames alternate between the two so a busy machine slows both alike.
+(colour and depth), poses set per frame, pyrender's PBR shader.  *kagami* is
+:class:`~kagami.renderer.core.RoomRenderer` (instanced avatar pieces, the static room drawn once per
+viewpoint, the Lambert shader of :mod:`kagami.renderer.shading`); *+jpeg* adds the encoding the
+service publishes; *pbr* is kagami with pyrender's shader, whose picture equals bare's.  Blocks of frames alternate between the two so a busy machine slows both alike.
 """
 from __future__ import annotations
 
@@ -98,14 +99,17 @@ class BarePyrender:
 
 
 def measure(width: int, height: int, frames: int, skeletons: list[dict]) -> dict:
-    room = RoomRenderer(viewpoint(width, height), body.load())
-    room.set_skeleton(skeletons[0])
-    room.set_scene(scene_at(0))
-    bare = BarePyrender(room)
-    times = {"kagami": [], "kagami+jpeg": [], "bare": []}
+    rooms = {"kagami": RoomRenderer(viewpoint(width, height), body.load()),
+             "kagami pbr": RoomRenderer(viewpoint(width, height), body.load(), shading="pbr")}
+    for room in rooms.values():
+        room.set_skeleton(skeletons[0])
+        room.set_scene(scene_at(0))
+    bare = BarePyrender(rooms["kagami pbr"])
+    times = {"kagami": [], "kagami+jpeg": [], "kagami pbr": [], "bare": []}
     block = 10
     for b in range(2 + frames // block):
-        for name in ("kagami", "bare", "kagami+jpeg"):
+        for name in times:
+            room = rooms["kagami pbr" if name in ("kagami pbr", "bare") else "kagami"]
             for k in range(block):
                 i = b * block + k
                 t0 = time.perf_counter()
@@ -116,9 +120,10 @@ def measure(width: int, height: int, frames: int, skeletons: list[dict]) -> dict
                     encode_jpeg(np.ascontiguousarray(picture[:, :, ::-1]))
                 if b >= 1:  # the first block warms up (shader compilation, buffers)
                     times[name].append(time.perf_counter() - t0)
-    same = np.abs(room.render().astype(int) - bare.render().astype(int))
+    same = np.abs(rooms["kagami pbr"].render().astype(int) - bare.render().astype(int))
     bare.close()
-    room.close()
+    for room in rooms.values():
+        room.close()
     out = {name: 1.0 / float(np.median(t)) for name, t in times.items()}
     out["differing_px"] = int((same.max(axis=-1) > 24).sum())
     return out
@@ -131,12 +136,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--sizes", default="640x480,320x240", help="comma-separated WxH")
     args = p.parse_args(argv)
     skeletons = _skeletons(30)
-    print(f"{'size':>9}  {'kagami fps':>10}  {'+jpeg fps':>9}  {'bare fps':>8}  {'bare/kagami time':>16}  differing px")
+    print(f"{'size':>9}  {'kagami fps':>10}  {'+jpeg fps':>9}  {'pbr fps':>8}  {'bare fps':>8}  "
+          f"{'kagami/bare':>11}  {'pbr/bare':>8}  pbr vs bare: differing px")
     for size in args.sizes.split(","):
         w, h = (int(v) for v in size.lower().split("x"))
         r = measure(w, h, args.frames, skeletons)
-        print(f"{size:>9}  {r['kagami']:10.1f}  {r['kagami+jpeg']:9.1f}  {r['bare']:8.1f}  "
-              f"{r['kagami'] / r['bare']:15.2f}x  {r['differing_px']}", flush=True)
-    print("goal: >= 30 fps at 640x480, within 1.3x of bare pyrender (median frame time, same run, "
-          "blocks interleaved)")
+        print(f"{size:>9}  {r['kagami']:10.1f}  {r['kagami+jpeg']:9.1f}  {r['kagami pbr']:8.1f}  {r['bare']:8.1f}  "
+              f"{r['kagami'] / r['bare']:10.2f}x  {r['kagami pbr'] / r['bare']:7.2f}x  {r['differing_px']}", flush=True)
+    print("fps from the median frame time (pose updates included), blocks interleaved in one run; "
+          "kagami/bare > 1 is faster than bare.\ngoal: >= 30 fps at 640x480, no slower than bare pyrender / 1.3")
     return 0

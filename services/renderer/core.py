@@ -18,10 +18,12 @@ import numpy as np
 
 from kagami.runtime.body import Skeleton
 from kagami.runtime.cameras import Camera
+from kagami.runtime.errors import ConfigError
 
 from .avatar import Avatar
 from .drawing import MeshPool, SceneParts
 from .gl import pyrender_module
+from .shading import use_lambert
 from .viewpoint import gl_camera, gl_pose
 
 log = logging.getLogger(__name__)
@@ -44,9 +46,12 @@ class RoomRenderer:
         model: the skeleton model the avatar is built from.
         room: draw the static room (floor, table, chair).
         platform: ``osmesa`` | ``egl`` (None: ``$PYOPENGL_PLATFORM`` or osmesa).
+        shading: ``lambert`` (:mod:`kagami.renderer.shading`: diffuse only, cheaper per pixel) or
+            ``pbr`` (pyrender's own shader).
     """
 
-    def __init__(self, camera: Camera, model: Skeleton, room: bool = True, platform: str | None = None):
+    def __init__(self, camera: Camera, model: Skeleton, room: bool = True, platform: str | None = None,
+                 shading: str = "lambert"):
         self.pr = pr = pyrender_module(platform)
         self.camera = camera
         self.scene = pr.Scene(bg_color=BACKGROUND, ambient_light=(0.35, 0.35, 0.38))
@@ -64,6 +69,10 @@ class RoomRenderer:
         self.scene.add(pr.DirectionalLight(color=np.ones(3), intensity=1.0), pose=fill)
         w, h = camera.image_size
         self.renderer = pr.OffscreenRenderer(viewport_width=w, viewport_height=h)
+        if shading == "lambert" and not use_lambert(self.renderer):
+            log.warning("this pyrender has no program cache to replace; drawing with its own PBR shader")
+        elif shading not in ("lambert", "pbr"):
+            raise ConfigError(f"renderer shading {shading!r}: give lambert or pbr")
         self.frames = 0
 
     # --- state ------------------------------------------------------------------------------

@@ -16,6 +16,7 @@ class Options:
     focal: float = 1.0                      # free viewpoint focal length, as a fraction of the width
     room: bool = True                       # draw the static room (floor, table, chair)
     platform: str | None = None             # OpenGL offscreen platform: osmesa | egl (None: osmesa)
+    shading: str = "lambert"                # lambert (diffuse, cheaper per pixel) | pbr (pyrender's own)
     jpeg_quality: int = 80                  # JPEG quality of `view` and the live view's pictures (1..100)
     web: bool = True                        # serve the live view
     web_host: str = "127.0.0.1"             # where the live view listens

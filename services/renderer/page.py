@@ -25,7 +25,7 @@ PAGE = r"""<!doctype html>
  .err{color:#ff9b8b;font-size:11px;text-align:left;max-width:260px;overflow:hidden;text-overflow:ellipsis;white-space:nowrap}
 </style></head>
 <body>
-<header><h1>kagami 鏡 live view</h1><span id="conn" class="bad">connecting…</span>
+<header><h1>kagami live view</h1><span id="conn" class="bad">connecting…</span>
  <span id="lat"></span><span id="fps"></span></header>
 <main>
  <section class="panel"><h2>Room</h2><img id="room" alt="the rendered room (waiting for the renderer)">

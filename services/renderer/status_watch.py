@@ -21,7 +21,8 @@ class StatusWatch:
     def __init__(self, graph, cameras: list[str], running: list[str]):
         self.instances = [inst.name for name in running if name in graph.services
                           for inst in graph.instances(graph.service(name), cameras)]
-        self.absent = [name for name in graph.services if name not in running]
+        self.absent = [name for name, spec in graph.services.items()  # observers run only when asked
+                       if name not in running and not getattr(spec, "observer", False)]
         self._sub = Subscriber(list(graph.status_endpoints(cameras, list(running)).values()), ["status/"])
 
     def poll(self) -> list[dict]:
