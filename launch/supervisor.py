@@ -21,6 +21,7 @@ import json
 import logging
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -29,6 +30,7 @@ from pathlib import Path
 from kagami.runtime.bus import Subscriber
 from kagami.runtime.config import Graph, Instance
 from kagami.runtime.context import resolve_options
+from kagami.runtime.errors import ConfigError
 from kagami.runtime.messages import decode
 from kagami.runtime.service_main import load_service_module, resolve_rig
 
@@ -54,6 +56,24 @@ except OSError:
 def _die_with_parent() -> None:  # runs in the child between fork and exec
     if _LIBC is not None:
         _LIBC.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG: the kernel stops us if `up` dies
+
+
+def _check_ports_free(graph: Graph, instances: list[Instance]) -> None:
+    """Raise ConfigError naming the file, the service and the port when something on this machine
+    already listens where an instance would bind (another `kagami up`, a replay)."""
+    for inst in instances:
+        for family in ["status", *inst.service.outputs]:
+            endpoint = graph.bind_endpoint(inst, family)
+            host, port = endpoint.rsplit("/", 1)[-1].rsplit(":", 1)
+            with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+                probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as ZeroMQ binds
+                try:
+                    probe.bind(("0.0.0.0" if host == "*" else host, int(port)))
+                except OSError as exc:
+                    raise ConfigError(
+                        f"{graph.source}: {inst.name} {family} port {port} is already in use on {host} "
+                        f"({exc.strerror}); stop what runs there (another `kagami up`?) or change the "
+                        "port in that file") from None
 
 
 @dataclasses.dataclass
@@ -101,7 +121,8 @@ class Supervisor:
         for name in services:
             spec = graph.service(name)
             module = load_service_module(spec.module)  # fail fast on a missing module...
-            resolve_options(name, module.OPTIONS, spec.options, self.overrides.get(name, {}))  # ...or a bad key
+            resolve_options(name, module.OPTIONS, spec.options, self.overrides.get(name, {}),
+                            where=graph.source)  # ...or a bad key, naming the file
             for inst in graph.instances(spec, rig.names):
                 argv = [sys.executable, "-m", "kagami.runtime.service_main", name,
                         "--replica", str(inst.index), "--cameras", str(rig_path),
@@ -111,6 +132,7 @@ class Supervisor:
                 if self.overrides.get(name):
                     argv += ["--options", json.dumps(self.overrides[name])]
                 self.children.append(Child(inst, argv))
+        _check_ports_free(graph, [c.instance for c in self.children])  # before any process starts
         self._stop_requested = False
         self.heartbeats: dict[str, dict] = {}
         self.heartbeat_at: dict[str, float] = {}

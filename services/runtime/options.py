@@ -138,14 +138,33 @@ def resolve(service: str, spec: Any, *layers: dict | None, where: str = "config/
                                   f"known options: {', '.join(sorted(keys)) or 'none'}")
             merged[key] = value
     if not is_options_class(spec):
+        for key, value in merged.items():
+            _check_like_default(value, spec[key], f"service {service!r} option {key!r} (in {where} or --set)")
         return {**spec, **merged}
     hints = typing.get_type_hints(spec)
-    converted = {k: _convert(v, hints.get(k, Any), f"service {service!r} option {k!r}")
+    converted = {k: _convert(v, hints.get(k, Any), f"service {service!r} option {k!r} (in {where} or --set)")
                  for k, v in merged.items()}
     try:
         return spec(**converted)
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"service {service!r}: bad options ({exc})") from exc
+
+
+def _check_like_default(value: Any, default: Any, where: str) -> None:
+    """A legacy dict of defaults has no types: a value must at least be of its default's kind (a
+    number for a number, text for text, true/false for a bool); None and maps/lists pass."""
+    if value is None or default is None:
+        return
+    if isinstance(default, bool):
+        ok, kind = isinstance(value, bool), "true or false"
+    elif isinstance(default, (int, float)):
+        ok, kind = isinstance(value, (int, float)) and not isinstance(value, bool), "a number"
+    elif isinstance(default, str):
+        ok, kind = isinstance(value, str), "text"
+    else:
+        return
+    if not ok:
+        raise ConfigError(f"{where}: {value!r} is not {kind} (default {default!r})")
 
 
 def as_dict(options: Any) -> dict:

@@ -43,7 +43,12 @@ def load_service_module(module_name: str):
 
 def resolve_rig(graph: Graph, cameras_path: str | None) -> tuple[CameraRig, Path]:
     path = graph.resolve_path(cameras_path or graph.default_cameras)
-    return CameraRig.load(path), path
+    try:
+        return CameraRig.load(path), path
+    except KagamiError as exc:
+        if cameras_path:
+            raise
+        raise type(exc)(f"{graph.source}: cameras: {exc}") from exc
 
 
 def build(args) -> tuple[Node, ServiceContext, object]:
