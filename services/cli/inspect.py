@@ -81,6 +81,7 @@ def cmd_tap(args) -> int:
     n = invalid = malformed = 0
     t0 = last_msg = last_report = time.monotonic()
     hop_sums: dict[str, list[float]] = {}
+    skewed: set[str] = set()
     try:
         while args.count is None or n < args.count:
             now = time.monotonic()
@@ -127,6 +128,12 @@ def cmd_tap(args) -> int:
                 continue
             if args.latency:
                 hops = hop_latencies(msg)
+                for label, ms in clock_skew(hops):
+                    if label not in skewed:
+                        skewed.add(label)
+                        print(f"kagami tap: hop {label} took {ms:.1f} ms: the clocks of these hosts disagree by at "
+                              "least that much (stamps are each host's wall clock); synchronise them with chrony "
+                              "or PTP (docs/deploy.md)", file=sys.stderr, flush=True)
                 for label, ms in hops:
                     hop_sums.setdefault(label, []).append(ms)
                 if args.json:
@@ -158,6 +165,14 @@ def cmd_tap(args) -> int:
 def _pct(values: list[float], q: float) -> float:
     s = sorted(values)
     return s[min(len(s) - 1, int(round(q / 100 * (len(s) - 1))))]
+
+
+def clock_skew(hops: list[tuple[str, float]]) -> list[tuple[str, float]]:
+    """The hops between stages (``a->b``) that took negative time: ``stamp_ns`` and ``trace`` are
+    wall clock of each stage's own host, so a negative hop means the receiving host's clock is
+    behind the sender's by at least that much (a hop that jumps when a clock is stepped is the
+    same fault).  Fix: synchronise the hosts (chrony, or PTP for sub-millisecond; docs/deploy.md)."""
+    return [(label, ms) for label, ms in hops if "->" in label and ms < 0]
 
 
 # --- status ---------------------------------------------------------------------------------
