@@ -45,7 +45,7 @@ objects:
     affordances:
       graspable: {grasp: [0.0, 0.01, 0.08], reach_radius: 0.03, dwell_s: 0.3, posture: grasp, home_snap_m: 0.08}
       fillable: {level: 0.0, rim: 0.09, liquid: {radius: 0.036, bottom: 0.005, height: 0.08, colour: [0.6, 0.35, 0.1, 1]}}
-      drinkable: {near_face_m: 0.13, dwell_s: 0.4, sip_rate: 0.3, rearm_m: 0.25, lost_near_m: 0.2}
+      drinkable: {near_face_m: 0.13, dwell_s: 0.4, sip_rate: 0.3, rearm_m: 0.25, lost_near_m: 0.3}
 
 places:
   pour_point: [-0.30, -0.42, 0.96]        # where the teapot hand holds the pot to pour into the cup

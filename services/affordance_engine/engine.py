@@ -34,6 +34,8 @@ TYPES = {"turntable": Turntable, "hinged": Hinged, "graspable": Graspable, "hand
          "pourable": Pourable, "drinkable": Drinkable, "fillable": Fillable}
 MAX_DT_S = 0.2              # a longer gap between ticks counts as this long (no jumps after a stall)
 DEFAULT_POSTURE = "relaxed"
+FACE_HOLD_S = 2.0           # the rules use the face's last place this long after it is lost (a hand
+                            #   over the face hides it), seconds
 
 
 @dataclasses.dataclass
@@ -107,6 +109,7 @@ class Engine:
         self.t0: float | None = None
         self.last_t: float | None = None
         self.postures = {h: DEFAULT_POSTURE for h in HANDS}
+        self.last_face: tuple | None = None
 
     def step(self, effectors: dict, t_s: float, seq: int = 0) -> Step:
         """One tick: ``effectors`` body in, the three output bodies out.
@@ -128,7 +131,10 @@ class Engine:
         t_rel = t_s - self.t0
         for h in HANDS:
             self.history[h].add(t_rel, seen[h])
-        tick = Tick(t_s=t_rel, dt_s=dt, seq=seq, hands={h: seen[h] for h in HANDS}, face=seen["face"],
+        if seen["face"] is not None:
+            self.last_face = (t_rel, seen["face"])
+        face = self.last_face[1] if self.last_face and t_rel - self.last_face[0] <= FACE_HOLD_S else None
+        tick = Tick(t_s=t_rel, dt_s=dt, seq=seq, hands={h: seen[h] for h in HANDS}, face=face,
                     panel=panel, history=self.history, owner=self.owner)
         for aff in self.affordances:
             aff.step(tick)

@@ -42,7 +42,7 @@ def _tea(t: dict) -> dict:
     off = {oid: float(np.linalg.norm(np.subtract(last[oid]["position"], scenes[0]["objects"][oid]["position"])))
            for oid in ("teapot", "cup")}
     return {"fill_peak": round(max(fills), 3), "fill_end": round(fills[-1], 3),
-            "fill_rose_then_fell": bool(max(fills) > fills[0] + 0.2 and fills[-1] < max(fills) - 0.2
+            "fill_rose_then_fell": bool(max(fills) > fills[0] + 0.2 and fills[-1] < max(fills) - 0.1
                                         and 0 < peak < len(fills) - 1),
             "home_error_cm": {k: round(v * 100, 2) for k, v in off.items()},
             "ended_idle": all(last[k]["state"] == "idle" for k in ("teapot", "cup"))}

@@ -60,7 +60,7 @@ class Tick:
         t_s: capture time, seconds; dt_s: since the previous tick (0 on the first).
         seq: the capture tick.
         hands: hand -> (3,) measured position or None (lost).
-        face: (3,) or None.
+        face: (3,) the face, or its last place while lost for up to ``FACE_HOLD_S``; or None.
         panel: the effectors' panel (position, rotation, angle_deg, ...) or None.
         history: hand -> its :class:`HandHistory` (including this tick).
         owner: hand -> object id holding/engaging it (persistent across ticks, shared).

@@ -46,7 +46,7 @@ def test_a_lost_hand_holds_the_object_then_puts_it_back():
     d = Driver(engine("tea"))
     d.move("left_hand", CUP_GRASP, 1.0)
     d.hold(0.5)
-    d.move("left_hand", [-0.10, -0.35, 1.0], 1.0)
+    d.move("left_hand", [-0.30, -0.40, 0.95], 1.0)
     cup = d.eng.state.objects["cup"]
     where = cup.position.copy()
     d.hold(2.0, lost=("left_hand",))                      # under lost_s (4 s): it stays put, held
