@@ -95,7 +95,7 @@ class Recording:
         try:
             with open(self.path, "rb") as f:
                 summary = SeekingReader(f).get_summary()
-            if summary is not None and summary.statistics is not None and summary.chunk_indexes:
+            if summary is not None and summary.statistics is not None:
                 self.complete = True
                 stats = summary.statistics
                 for cid, ch in summary.channels.items():

@@ -30,6 +30,7 @@ class Options:
     flush_s: float = 1.0             # longest a message waits in memory (s): what a SIGKILL can lose
     max_mb: float | None = None      # behave as a disk of this size (MB), to try a full disk (None: the real one)
     drain_s: float = 0.3             # after STOP, keep recording until the inputs are quiet this long (s)
+    drain_max_s: float = 2.0         #   ... but no longer than this (s), if a publisher keeps going
 
 
 def topic_filter(topics: list | None, families: list[str]):

@@ -35,11 +35,12 @@ def run(node, ctx) -> None:
     watch = StatusWatch(graph.status_endpoints(cameras, _publishers(ctx)).values()) if graph else None
     log.info("recording %s to %s", ", ".join(ctx.options.topics or ["every family"]), ctx.options.output)
     try:
-        quiet_until = None
+        quiet_until = give_up = None
         while True:
             if not node.running:  # stopping: keep what is still queued until it is quiet
                 quiet_until = quiet_until or time.monotonic() + ctx.options.drain_s
-                if time.monotonic() >= quiet_until:
+                give_up = give_up or time.monotonic() + ctx.options.drain_max_s  # a source still going
+                if time.monotonic() >= min(quiet_until, give_up):
                     break
             batch = node.pending()  # the whole queue, every message of it recorded even after STOP
             for i, msg in enumerate(batch):
