@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Install what kagami needs on a fresh Debian machine (idempotent; a few seconds when done before).
 #  - Debian: the GL libraries pyrender loads even offscreen (libgl1, libxrender1), Mesa's software
-#    renderers (libosmesa6, libegl1).
+#    renderers (libosmesa6, libegl1), chromium (the live view's browser test drives it headless).
 #  - Python: kagami in editable mode with its test extras. pyrender 0.1.45 pins PyOpenGL 3.1.0,
 #    which lacks OSMesaCreateContextAttribs, so PyOpenGL is upgraded after it (pip reports the pin
 #    as a conflict; it is harmless). Asking for both in one resolve makes pip fall back to an old
@@ -12,7 +12,7 @@ PY=${PYTHON:-python3}
 
 if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
   need=()
-  for pkg in libgl1 libxrender1 libosmesa6 libegl1; do
+  for pkg in libgl1 libxrender1 libosmesa6 libegl1 chromium; do
     dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
   done
   if ((${#need[@]})); then

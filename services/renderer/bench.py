@@ -1,7 +1,8 @@
 """``kagami bench render``: frames per second of the renderer beside bare pyrender, same run.
 
 Both draw the same meshes at the same poses every frame: the room, the avatar (moving: a cycle of
-skeletons from the real pose synthesiser) and a scene of parts (a door turning, a cup, a teapot).
+skeletons from the real pose synthesiser) and a scene of parts (a table, a door turning, a cup, a
+teapot).
 *bare* is what a first pyrender program does: one node per piece, ``OffscreenRenderer.render``
 (colour and depth), poses set per frame, pyrender's PBR shader.  *kagami* is
 :class:`~kagami.renderer.core.RoomRenderer` (instanced avatar pieces, the static room drawn once per
@@ -42,11 +43,13 @@ def _skeletons(n: int) -> list[dict]:
 
 
 def scene_at(i: int) -> dict:
-    """A scene of the contract's parts: a door turning, a cup, a teapot."""
+    """A scene of the contract's parts: a table, a door turning, a cup, a teapot."""
     a = math.radians(40 + 30 * math.sin(i / 15.0))
     hinge = np.array([0.55, -0.75, 0.74])
     centre = hinge + [math.cos(a) * 0.25, math.sin(a) * 0.25, 0.3]
     parts = {
+        "table": [{"name": "top", "shape": "box", "size": [1.6, 0.8, 0.04], "position": [0.0, -0.70, 0.70],
+                   "rotation": [1, 0, 0, 0], "colour": [0.55, 0.40, 0.28, 1.0]}],
         "door": [{"name": "panel", "shape": "box", "size": [0.5, 0.03, 0.6], "position": centre.tolist(),
                   "rotation": wxyz_about_z(a), "colour": [0.55, 0.35, 0.2, 1.0]}],
         "cup": [{"name": "body", "shape": "cylinder", "size": [0.04, 0.04, 0.09], "position": [-0.2, -0.5, 0.785],

@@ -6,8 +6,8 @@
 
 Every mesh is built once (the avatar at start, a scene part when it first appears); a frame only
 moves, scales, shows or hides nodes.  Offscreen through pyrender (OSMesa by default, see
-:mod:`kagami.renderer.gl`).  The static room (floor, the table whose top is at z = 0.72 m with its
-front edge at y = -0.30 m, docs/contracts.md) is drawn unless ``room=False``.
+:mod:`kagami.renderer.gl`).  The static room (floor, a wall, the user's chair) is drawn unless
+``room=False``; the furniture that matters (the table, the cabinet) comes with the ``scene``.
 """
 from __future__ import annotations
 
@@ -29,12 +29,11 @@ from .viewpoint import gl_camera, gl_pose
 log = logging.getLogger(__name__)
 
 BACKGROUND = (0.86, 0.88, 0.91, 1.0)
-ROOM = {  # key -> (shape, size, position, colour): the fixed furniture of the studio
+ROOM = {  # key -> (shape, size, position, colour): what every scene stands in (furniture is the scene's)
     "room/floor": ("box", (6.0, 6.0, 0.02), (0.0, -0.5, -0.01), (0.62, 0.60, 0.56, 1.0)),
-    "room/table": ("box", (1.6, 0.8, 0.04), (0.0, -0.70, 0.70), (0.55, 0.40, 0.28, 1.0)),
-    "room/table_leg_l": ("box", (0.05, 0.05, 0.68), (0.72, -1.02, 0.34), (0.45, 0.33, 0.23, 1.0)),
-    "room/table_leg_r": ("box", (0.05, 0.05, 0.68), (-0.72, -1.02, 0.34), (0.45, 0.33, 0.23, 1.0)),
+    "room/back_wall": ("box", (6.0, 0.02, 3.0), (0.0, 1.6, 1.5), (0.80, 0.80, 0.78, 1.0)),
     "room/chair": ("box", (0.45, 0.45, 0.05), (0.0, 0.05, 0.46), (0.30, 0.30, 0.32, 1.0)),
+    "room/chair_back": ("box", (0.45, 0.04, 0.50), (0.0, 0.26, 0.72), (0.30, 0.30, 0.32, 1.0)),
 }
 
 
@@ -44,7 +43,7 @@ class RoomRenderer:
     Args:
         camera: the viewpoint (K, R, t, image_size; distortion ignored).
         model: the skeleton model the avatar is built from.
-        room: draw the static room (floor, table, chair).
+        room: draw the static room (floor, back wall, chair).
         platform: ``osmesa`` | ``egl`` (None: ``$PYOPENGL_PLATFORM`` or osmesa).
         shading: ``lambert`` (:mod:`kagami.renderer.shading`: diffuse only, cheaper per pixel) or
             ``pbr`` (pyrender's own shader).
@@ -107,7 +106,7 @@ class RoomRenderer:
         The static room is drawn once per viewpoint into a colour and depth layer; each frame draws
         only what moves and lays it over that layer where it is nearer (the same picture as drawing
         everything, for a fraction of the software rasteriser's per-pixel work: the floor and the
-        table cover most of the frame).  A translucent part is blended over the background colour,
+        wall cover most of the frame).  A translucent part is blended over the background colour,
         not over the room.
         """
         self.frames += 1

@@ -14,7 +14,7 @@ class Options:
     eye: list = dataclasses.field(default_factory=lambda: [1.05, -2.2, 1.65])   # free viewpoint: where (m)
     target: list = dataclasses.field(default_factory=lambda: [0.0, -0.25, 0.95])  # ... looking at (m)
     focal: float = 1.0                      # free viewpoint focal length, as a fraction of the width
-    room: bool = True                       # draw the static room (floor, table, chair)
+    room: bool = True                       # draw the static room (floor, back wall, chair)
     platform: str | None = None             # OpenGL offscreen platform: osmesa | egl (None: osmesa)
     shading: str = "lambert"                # lambert (diffuse, cheaper per pixel) | pbr (pyrender's own)
     jpeg_quality: int = 80                  # JPEG quality of `view` and the live view's pictures (1..100)
