@@ -67,7 +67,12 @@ class FakeNode(BaseNode):
         self.published.append(msg)
 
     def pending(self) -> list[Message]:
-        return []
+        """Every input still queued (a test's inputs all count as queued now)."""
+        out = [m for m in self._inputs if m is not None]
+        self._inputs.clear()
+        for msg in out:
+            self.status.on_receive(msg.topic, msg.stamp_ns, msg.recv_ns or time.time_ns())
+        return out
 
     def _emit_frames(self, topic: str, frames: list) -> None:
         self.published.append(decode([bytes(memoryview(f)) for f in frames]))
