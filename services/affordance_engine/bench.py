@@ -7,7 +7,8 @@ does not meet another pipeline on this machine, while ``kagami tap`` records eve
 skeleton, truth and effectors.  Printed per scene: the event sequence and the figures of
 :mod:`.figures` (tea fill and homes, door hand-to-arc and angle range, handshake gap, turntable
 angle error), and the events the other scenes' engines fire on this scene's effectors (the goal:
-none).  ``--json`` prints one JSON object per scene instead.
+none).  ``--json`` prints one JSON object per scene instead; ``--plot F.png`` draws each scene's
+values and events over its script.
 """
 from __future__ import annotations
 
@@ -82,11 +83,13 @@ def main(argv: list[str]) -> int:
     p.add_argument("--scenario", default="all", help="tea, door, handshake, turntable or all")
     p.add_argument("--port-offset", type=int, default=1300, help="move the private graph's ports by this")
     p.add_argument("--json", action="store_true", help="one JSON object per scene")
+    p.add_argument("--plot", help="draw each scene's values and events over its script into this PNG")
     args = p.parse_args(argv)
+    runs = {}
     scenes = SCENES if args.scenario == "all" else tuple(args.scenario.split(","))
     for scene in scenes:
         t0 = time.perf_counter()
-        rows = run_scene(scene, args.port_offset)
+        rows = runs[scene] = run_scene(scene, args.port_offset)
         fig = analyse(scene, rows)
         fig["cross_events"] = cross_events(scene, rows)
         fig["wall_s"] = round(time.perf_counter() - t0, 1)
@@ -102,6 +105,9 @@ def main(argv: list[str]) -> int:
         print("   other scenes' engines on this script: " +
               "; ".join(f"{k}: {len(v)} events{' ' + str(v) if v else ''}" for k, v in cross.items()))
         sys.stdout.flush()
+    if args.plot:
+        from .plots import plot_scenes
+        print(f"picture: {plot_scenes(runs, args.plot)}")
     return 0
 
 

@@ -48,9 +48,14 @@ def _tea(t: dict) -> dict:
             "ended_idle": all(last[k]["state"] == "idle" for k in ("teapot", "cup"))}
 
 
-def _door(t: dict) -> dict:
+def _door_geometry() -> Hinged:
+    """The door scene's hinge (geometry only: p_o(q), q*)."""
     spec = load_scene_file("door")
-    hinge = Hinged(_Obj(spec.objects["door"]), spec.objects["door"]["affordances"]["hinged"], None)
+    return Hinged(_Obj(spec.objects["door"]), spec.objects["door"]["affordances"]["hinged"], None)
+
+
+def _door(t: dict) -> dict:
+    hinge = _door_geometry()
     lo, hi = hinge.lo, hinge.hi
     on_arc, angles, user_deg = [], [], []
     for seq, body in sorted(t["scene"].items()):
@@ -134,8 +139,7 @@ def cross_events(scene: str, rows: list[dict]) -> dict:
         fired = []
         for seq in sorted(t.get("effectors", {})):
             body = t["effectors"][seq]
-            stamp = (t.get("truth", {}).get(seq) or {}).get("t_s", seq / 30.0)
-            for e in engine.step(body, seq / 30.0 if stamp is None else seq / 30.0, seq).events:
+            for e in engine.step(body, seq / 30.0, seq).events:       # the script's clock (30 fps)
                 if not e["type"].startswith("turntable_"):
                     fired.append(f"{e['type']}({e['object']}) at {e['t_s']:.1f} s")
         out[other] = fired

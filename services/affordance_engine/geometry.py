@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 UP = np.array([0.0, 0.0, 1.0])
+APPROACH_M = 0.02      # how much closer a vanishing hand must have come to count as approaching, m
 
 
 def rot_z(angle_deg: float) -> np.ndarray:
@@ -154,12 +155,13 @@ class HandHistory:
         return float("inf") if self.last_seen_s is None else max(0.0, t_s - self.last_seen_s)
 
     def vanished_near(self, t_s: float, target: np.ndarray, within_m: float, window_s: float) -> bool:
-        """The hand is unseen now, and was last seen within ``within_m`` of ``target`` (3,) and not
-        moving away from it over its last ``window_s`` seconds of sight (it went out of sight there)."""
+        """The hand is unseen now, and was last seen within ``within_m`` of ``target`` (3,), having
+        come at least ``APPROACH_M`` closer to it over its last ``window_s`` seconds of sight (it
+        went out of sight on its way there; a still hand that drops out is not taken to move)."""
         if self.last_seen_s is None or self.lost_for(t_s) <= 0.0 or not self.samples:
             return False
         last = self.samples[-1][1]
         d_last = float(np.linalg.norm(last - target))
         before = [p for (t, p) in self.samples if t >= self.last_seen_s - window_s]
         d_first = float(np.linalg.norm(before[0] - target))
-        return d_last <= within_m and d_last <= d_first + 0.005
+        return d_last <= within_m and d_first - d_last >= APPROACH_M

@@ -18,8 +18,9 @@ Rules (seconds, metres):
 - put back: a release on the support the object started on, within ``home_snap_m`` of its start,
   puts it exactly on its start (its place on the shelf); 0 turns this off.
 - hands out of sight (two cameras lose a hand at the edge of a view, or over the face):
-  - a free hand that vanished within ``approach_m`` of the grasp point, not moving away, and stays
-    unseen for ``dwell_s`` took the object (``grasp`` with ``inferred: true``);
+  - a free hand that vanished within ``approach_m`` of the grasp point, having come 2 cm closer
+    over its last ``dwell_s`` of sight, and stays unseen for ``dwell_s`` took the object (``grasp``
+    with ``inferred: true``);
   - a held object stays where it was (``lost``) while its hand is unseen; once carried (armed),
     a hand unseen for ``release_dwell_s`` with the object over a support within
     ``release_height_m`` put it down there (``reason: hand_lost_at_support``);

@@ -98,3 +98,18 @@ def test_the_tilt_is_the_engines_not_outside_the_pouring_spot():
     d.hold(1.5)
     assert d.eng.state.objects["teapot"].values["tilt_deg"] == 0.0
     assert "pour_start" not in [t for t, _ in d.types()]
+
+
+def test_a_hand_lost_on_its_way_to_the_handle_took_it_but_a_still_hand_dropping_out_takes_nothing():
+    d = Driver(engine("tea"))
+    d.move("right_hand", CUP_GRASP + [0.02, 0.04, -0.035], 0.5)   # rests 5.7 cm from the cup's grasp point
+    d.hold(1.0, lost=("right_hand",))                                # the tracker drops it there
+    assert d.types() == []
+    d.move("right_hand", [-0.40, -0.30, 1.0], 1.0)
+    d.move("right_hand", TEAPOT_HANDLE + [0.06, 0.0, 0.0], 1.0)      # out of sight 6 cm short of the handle
+    d.hold(0.5, lost=("right_hand",))
+    assert d.types() == [("grasp", "teapot")] and d.events[0]["detail"]["inferred"] is True
+    assert d.eng.state.objects["teapot"].state == "lost"
+    d.move("right_hand", POUR, 1.0)                                   # seen again: it is in the hand
+    assert d.eng.state.objects["teapot"].state == "held"
+    assert np.linalg.norm(d.eng.state.affordance("teapot", "graspable").grasp_point() - POUR) < 0.01
