@@ -109,6 +109,9 @@ def main(argv: list[str]) -> int:
         lost += max(0, n_pub - n_rec)
         print(f"{topic:<16}{n_pub:>10}{n_rec:>10}{n_pub - n_rec:>7}")
     print(f"lost: {lost} of {sum(published.values())}")
+    ticks = rec.counts.get(f"frames/{cameras[0]}", 0) if cameras else 0
+    print(f"capture reached {ticks / max(rec.duration_s, 1e-9):.1f} ticks/s of the asked 30 "
+          f"({len(cameras)} cameras; a busy machine lowers it)")
     print(f"CPU over {wall:.0f} s (% of one core):")
     for name in sorted(pids):
         if cpu0.get(name) is not None and cpu1.get(name) is not None:

@@ -1,7 +1,5 @@
 """Property: whatever the targets (in reach, far out, coincident, inside the torso, missing, NaN),
 the skeleton is finite, every link is within 1 mm, and a frame returns within its caps."""
-import time
-
 import numpy as np
 from hypothesis import HealthCheck, given, settings, strategies as st
 

@@ -1,5 +1,4 @@
 """The relaxation (paper §2.2 eq. 1-2) and its constraints, on hand-made inputs."""
-import time
 
 import numpy as np
 import pytest
