@@ -5,6 +5,8 @@
 - :mod:`.synthesis`: one frame: points -> pins (head from the face, holds, reach) -> relax -> body;
 - :mod:`.fitting`: a translation and a quaternion per link, with a consistent twist;
 - :mod:`.postures`: the afforded finger postures;
-- :mod:`.fabrik`: the FABRIK baseline; :mod:`.bench` (``kagami bench pose``) and :mod:`.plots`;
+- :mod:`.swivel`: the elbow's swivel-angle model (beyond the paper; config/skeleton.yaml ``synthesis``);
+- :mod:`.fabrik`: the FABRIK baseline; :mod:`.bench` (``kagami bench pose``), :mod:`.bench_motion`
+  (``--motion``: captured clips, paper vs ours vs FABRIK) and :mod:`.plots`;
 - :mod:`.service`: the process shell (``targets`` / ``effectors`` in, ``skeleton`` out).
 """

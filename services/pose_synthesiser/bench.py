@@ -50,18 +50,26 @@ def tracker_frames(scenario: str, fps: float, seed: int, frames: int | None = No
     """Like :func:`studio_frames`, with ``"measured"``: the points as the real chain sees them —
     the studio's images through the blob tracker (per camera) and the triangulator's core
     (``null`` where a point was not triangulated)."""
-    from kagami.blob_tracker.core import CameraTracker
     from kagami.studio.studio import Studio
     from kagami.runtime.cameras import CameraRig
     from kagami.runtime.paths import config_dir
-    from kagami.triangulator.core import PARTS, EffectorsCore
-    from kagami.triangulator.service import GATE_DEFAULTS
     rig = CameraRig.load(config_dir() / "cameras" / "studio.yaml")
     studio = Studio(rig, scenario=scenario, seed=seed, fps=fps)
+    return through_tracker(studio, rig, frames)
+
+
+def through_tracker(studio, rig, frames: int | None = None) -> list[tuple[float, dict]]:
+    """[(t_s, truth + ``"measured"``)] of a :class:`~kagami.studio.studio.Studio`: its images
+    through the blob tracker (per camera) and the triangulator's core, frame by frame."""
+    from kagami.blob_tracker.core import CameraTracker
+    from kagami.triangulator.core import PARTS, EffectorsCore
+    from kagami.triangulator.service import GATE_DEFAULTS
+    fps = studio.fps
     core = EffectorsCore(rig, motion_gate=GATE_DEFAULTS)
     trackers = {c.name: CameraTracker(c) for c in rig}
     out = []
-    for i in range(studio.n_frames if not frames else min(frames, studio.n_frames)):
+    n = studio.n_frames if not frames else min(frames, studio.n_frames)
+    for i in range(n):
         fr = studio.frame(i)
         blobs = {}
         for name, img in fr.images.items():
@@ -76,6 +84,8 @@ def tracker_frames(scenario: str, fps: float, seed: int, frames: int | None = No
         truth["measured"] = {p: None if body["points"][p] is None else np.asarray(body["points"][p]["position"])
                              for p in POINTS}
         out.append((i / fps, truth))
+        if n >= 50 and (i + 1) % max(n // 10, 1) == 0:
+            print(f"through the tracker: {i + 1}/{n} frames", file=sys.stderr)
     return out
 
 
@@ -261,10 +271,13 @@ def _captured(args, options: dict) -> int:
         if args.fit_swivel:
             print(fit_swivel(args.fit_swivel, args.fps))
             return 0
-        print(f"pose synthesiser on captured motion: {', '.join(args.motion)}; face and hands exact, "
+        how = ("the studio playing it, points through the blob tracker and the triangulator"
+               if args.source == "tracker" else "face and hands exact")
+        print(f"pose synthesiser on captured motion: {', '.join(args.motion)}; {how}, "
               f"{args.fps:g} fps, the clip's own link lengths, pelvis held at the seat facing -Y"
               + (f", options {', '.join(args.option)}" if args.option else ""))
-        return run_files(args.motion, options, args.fps, args.seconds, args.draw, sys.stdout)
+        return run_files(args.motion, options, args.fps, args.seconds, args.draw, sys.stdout,
+                         tracker=args.source == "tracker", seed=args.seed)
     except KagamiError as exc:
         log.error("%s", exc)
         return 1

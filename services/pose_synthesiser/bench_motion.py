@@ -33,6 +33,7 @@ SHOULDERS = ("left_shoulder", "right_shoulder")
 PAPER = {"swivel": False, "continuity": False}
 OURS = {"swivel": True, "continuity": True}
 SOLVERS = ("paper", "ours", "fabrik")
+FACE_Z_M = 1.15            # with --source tracker the clip's median face height, m (the studio's desk view)
 
 
 @dataclasses.dataclass
@@ -65,15 +66,30 @@ class MotionRun:
 
 
 def motion_frames(path: str, fps: float = 30.0, amc: str | None = None, start_s: float = 0.0,
-                  seconds: float = 0.0):
-    """(frames [(t_s, truth dict)], skeleton) of a clip: resampled to ``fps``, rooted at the seat."""
+                  seconds: float = 0.0, tracker: bool = False, seed: int = 0):
+    """(frames [(t_s, truth dict)], skeleton) of a clip: resampled to ``fps``, rooted at the seat.
+    ``tracker``: the studio plays the clip (raised or lowered so its median face is at
+    ``FACE_Z_M``, where the desk cameras look) and each frame also carries ``"measured"``, the
+    points its images give through the blob tracker and the triangulator (slow: ~20 frames/s)."""
     from kagami.mocap import load
     m = load(path, amc)
     if start_s or seconds:
         m = m.segment(start_s, start_s + seconds if seconds else None)
     m = m.resample(fps) if abs(m.fps - fps) > 1e-6 else m
     sk = m.skeleton()
-    m = m.rooted(sk.rest[sk.index["pelvis"]])
+    seat = sk.rest[sk.index["pelvis"]]
+    if tracker:      # the studio's cameras frame a seated face at about FACE_Z_M: sit the clip there
+        lift = FACE_Z_M - float(np.median(m.rooted(seat).face[:, 2]))
+        sk.rest = sk.rest + [0.0, 0.0, lift]
+        seat = sk.rest[sk.index["pelvis"]]
+    m = m.rooted(seat)
+    if tracker:
+        from kagami.runtime.cameras import CameraRig
+        from kagami.runtime.paths import config_dir
+        from kagami.studio.studio import Studio
+        from .bench import through_tracker
+        rig = CameraRig.load(config_dir() / "cameras" / "studio.yaml")
+        return through_tracker(Studio(rig, seed=seed, fps=fps, motion=m), rig), sk
     return [(i / fps, m.frame(i)) for i in range(m.n_frames)], sk
 
 
@@ -89,7 +105,7 @@ def evaluate_motion(frames, sk, options: dict | None = None, solvers=SOLVERS) ->
     runs = {k: MotionRun() for k in solvers}
     clock, cpu = time.perf_counter, time.process_time
     for t, truth in frames:
-        pts = {p: truth[p] for p in ("face", "left_hand", "right_hand")}
+        pts = dict(truth["measured"]) if "measured" in truth else {p: truth[p] for p in ("face", "left_hand", "right_hand")}
         for name, synth in synths.items():
             t0, c0 = clock(), cpu()
             res, _, _ = synth.solve(pts, t, warm=True)
@@ -138,12 +154,14 @@ def fit_swivel(paths: list[str], fps: float = 30.0) -> str:
     return "[" + ", ".join(f"[{a:.4g}, {b:.4g}]" for a, b in W) + "]"
 
 
-def run_files(paths: list[str], options: dict, fps: float, seconds: float, draw: str | None, out) -> int:
-    """The bench over clip files (``a.asf:b.amc`` or ``x.amc`` for ASF/AMC); prints the tables."""
+def run_files(paths: list[str], options: dict, fps: float, seconds: float, draw: str | None, out,
+              tracker: bool = False, seed: int = 0) -> int:
+    """The bench over clip files (``a.asf:b.amc`` or ``x.amc`` for ASF/AMC); prints the tables.
+    ``tracker``: the points come from the studio's images through the tracker and triangulator."""
     results = {}
     for spec in paths:
         path, amc = _split(spec)
-        frames, sk = motion_frames(path, fps, amc, seconds=seconds)
+        frames, sk = motion_frames(path, fps, amc, seconds=seconds, tracker=tracker, seed=seed)
         runs = evaluate_motion(frames, sk, options)
         label = Path(amc or path).name
         report(label, runs, out)

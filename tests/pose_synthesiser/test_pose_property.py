@@ -1,6 +1,7 @@
 """Property: whatever the targets (in reach, far out, coincident, inside the torso, missing, NaN),
 the skeleton is finite, every link is within 1 mm, and a frame returns within its caps."""
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from kagami.pose_synthesiser.synthesis import PoseSynthesiser
@@ -45,14 +46,14 @@ def as_body(pts):
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(frame(), min_size=1, max_size=4), st.booleans(), st.booleans())
-def test_any_targets_give_a_finite_exact_skeleton(frames, seated, estimate_height):
+@given(st.lists(frame(), min_size=1, max_size=4), st.booleans(), st.booleans(), st.booleans())
+def test_any_targets_give_a_finite_exact_skeleton(frames, seated, estimate_height, beyond_paper):
     s = PoseSynthesiser({"seated": seated, "height_m": None if estimate_height else 1.7,
-                         "max_iterations": 200, "time_cap_s": 0.02})
+                         "max_iterations": 200, "time_cap_s": 0.02,
+                         "swivel": beyond_paper, "continuity": beyond_paper})
     for i, pts in enumerate(frames):
-        t0 = time.perf_counter()
         out = s.step(as_body(pts), i * 0.2)
-        assert time.perf_counter() - t0 < 0.5
+        assert out["iterations"] <= 200     # the cap (the time it takes is kagami bench pose's figure)
         P = s.sk.pose_array(out["joints"])
         assert np.all(np.isfinite(P))
         assert np.abs(s.sk.link_errors(P)).max() <= 1e-3
@@ -63,11 +64,13 @@ def test_any_targets_give_a_finite_exact_skeleton(frames, seated, estimate_heigh
             assert abs(np.linalg.norm(link["rotation"]) - 1.0) < 1e-9
 
 
-def test_a_long_random_walk_with_dropouts_stays_exact_and_settles():
+@pytest.mark.parametrize("beyond_paper", [False, True])
+def test_a_long_random_walk_with_dropouts_stays_exact_and_settles(beyond_paper):
     """1000 frames of fast, jittery hands (about 3 cm a frame), lost hands and NaN: every frame
-    finite and exact, and nearly every frame settles well before the cap."""
+    finite and exact, and nearly every frame settles well before the cap (the paper's relaxation,
+    and with the swivel model and continuity)."""
     rng = np.random.default_rng(1)
-    s = PoseSynthesiser({})
+    s = PoseSynthesiser({"swivel": beyond_paper, "continuity": beyond_paper})
     lh, rh, face = np.array([0.25, -0.35, 0.85]), np.array([-0.25, -0.35, 0.85]), FACE.copy()
     its, unsettled = [], 0
     for i in range(1000):
