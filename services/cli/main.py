@@ -138,6 +138,10 @@ def cmd_up(args) -> int:
 
         cameras = str(recorded_cameras_file(source[len("mcap:"):], graph.root / "out" / "replay"))
     services = _selected_services(graph, args.only, args.without, record=bool(args.record))
+    if "affordance-engine" in services:  # a bad scene file stops `up` before anything starts
+        from kagami.affordance_engine.scene_file import load_scene_file
+        from kagami.affordance_engine.service import Options, scene_name
+        load_scene_file(overrides.get("affordance-engine", {}).get("scene") or scene_name(Options(), graph))
     table = sys.stdout.isatty() and not args.no_table
     log_dir = Path(args.log_dir) if args.log_dir else None
     if table and log_dir is None:  # the live table owns the terminal: service logs go to files

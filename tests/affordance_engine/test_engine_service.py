@@ -73,3 +73,19 @@ def test_the_scene_defaults_to_the_capture_scenario():
 
     assert service.scene_name(service.Options(), Graph()) == "door"
     assert service.scene_name(service.Options(scene="tea"), Graph()) == "tea"
+
+
+def test_kagami_up_refuses_a_bad_scene_file_before_anything_starts(tmp_path):
+    import yaml
+
+    from kagami.affordance_engine.scene_file import load_scene_file
+    from kagami.runtime.testing import run_kagami
+
+    doc = yaml.safe_load(open(load_scene_file("door").source))
+    doc["objects"]["door"]["affordances"]["hinged"]["range_deg"] = [0, "ninety"]
+    bad = tmp_path / "door.yaml"
+    bad.write_text(yaml.safe_dump(doc))
+    code, out = run_kagami("up", "--no-table", "--duration", "5", "--set", f"affordance-engine.scene={bad}",
+                           timeout=60)
+    assert code != 0 and "started" not in out
+    assert f"{bad}: bad scene file: object 'door', field affordances.hinged.range_deg" in out, out
