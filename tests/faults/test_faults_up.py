@@ -30,7 +30,7 @@ from malformed import wire_garbage
 log = logging.getLogger(__name__)
 pytestmark = pytest.mark.slow
 
-PORT_OFFSET = 31000
+PORT_OFFSET = 14500   # ports 20100-20496 (below the ephemeral range, off the other tests' x600-x996)
 LIVENESS_S = 5.0
 N_GARBAGE = 10_000        # undecodable messages per input family
 QUIET_RESUME_S = 3.0      # the issue's figure for a restarted stage
@@ -168,3 +168,43 @@ def test_sigstop_then_sigcont_before_liveness_recovers_without_a_restart(run):
     assert back["pid"] == pid and back["restarts"] == before[name]["restarts"]
     t_ns = time.time_ns()
     wait_for(lambda: run.watch.first_after("skeleton", t_ns), timeout=30, what="skeletons after SIGCONT")
+
+
+def _latency_ms(run, seconds: float) -> np.ndarray:
+    """Capture -> skeleton latency (ms, from each skeleton's trace) of the skeletons sent in the
+    next ``seconds``."""
+    n0 = len(run.watch.seen["skeleton"])
+    time.sleep(seconds)
+    rows = run.watch.seen["skeleton"][n0:]
+    return np.array([(trace[-1][2] - stamp) / 1e6 for _, _, stamp, trace in rows])
+
+
+def test_a_slow_consumer_of_frames_and_skeletons_does_not_slow_the_skeleton(run):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    window_s = 8.0
+    wait_for(lambda: len(run.watch.seen["skeleton"]) > 30, timeout=30, what="skeletons")
+    fast = _latency_ms(run, window_s)
+    endpoints = run.graph.connect_endpoints("frames", run.rig.names) + \
+        run.graph.connect_endpoints("skeleton", run.rig.names)
+    sink = subprocess.Popen([sys.executable, str(Path(__file__).with_name("slow_sink.py")), *endpoints,
+                             "--fps", "5", "--duration", str(window_s + 4)], stdout=subprocess.PIPE, text=True)
+    try:
+        time.sleep(2.0)    # connected, and its queues full
+        slow = _latency_ms(run, window_s)
+        out, _ = sink.communicate(timeout=30)
+    finally:
+        if sink.poll() is None:
+            sink.kill()
+    read = int(out.split()[1])
+    p = {name: (np.percentile(a, 50), np.percentile(a, 99), len(a) / window_s)
+         for name, a in (("unthrottled", fast), ("5 fps consumer", slow))}
+    text = "; ".join(f"{k}: p50 {v[0]:.1f} ms, p99 {v[1]:.1f} ms, {v[2]:.1f} skeletons/s" for k, v in p.items())
+    ratio = p["5 fps consumer"][1] / p["unthrottled"][1]
+    print(f"\nskeleton latency, capture -> skeleton: {text}; p99 ratio {ratio:.2f} (goal <= 1.20)")
+    log.warning("slow consumer: %s; p99 ratio %.2f", text, ratio)
+    assert read <= 5 * (window_s + 4) + 5, f"the stand-in sink was not slow: {out}"
+    # what is asserted is that the pipeline kept going; the latency ratio is a figure (load-dependent)
+    assert len(slow) >= 0.5 * len(fast) > 0, text

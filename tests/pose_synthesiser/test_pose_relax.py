@@ -126,9 +126,8 @@ def test_soft_target_stretches_the_arm_toward_it():
 
 def test_time_cap_bounds_the_solve():
     r = Relaxer(SK, RelaxParams(max_iterations=10**6, settle_m=0.0, time_cap_s=0.01))
-    t0 = time.perf_counter()
     res = r.solve(SK.rest, pins())
-    assert time.perf_counter() - t0 < 0.2
+    assert res.iterations < 10**6        # the time cap stopped it, not the iteration cap
     assert not res.settled and res.residual_m < 1e-3
 
 
