@@ -3,7 +3,7 @@
 Its place in the graph is ``role: observer`` (config/pipeline.yaml): it reads every family with
 its own queue, is not counted among the last stages (``Graph.sink_families``), and ``kagami up``
 runs it only with ``--record``.  It also listens to the running services' heartbeats and counts
-what they published against what it recorded (status gauges ``recorded``, ``lost``, ``file_mb``;
+what they published against what it recorded (status counters ``recorded``, ``lost``, ``file_mb``;
 the table is stored in the file as ``kagami.accounting``).  SIGINT/SIGTERM: it drains what is
 still queued, then finishes the file.  A full disk stops it with a RecordingError (exit 2).
 """
@@ -26,6 +26,13 @@ def _publishers(ctx) -> list[str]:
     return [s for s in ctx.running if s in ctx.graph.services and not ctx.graph.service(s).observer]
 
 
+def _show(node, rec: Recorder, shown: dict) -> None:
+    """``recorded``, ``lost``, ``file_mb`` as status counters (the status table shows counters)."""
+    for name, value in rec.gauges().items():
+        node.count(name, value - shown.get(name, 0))
+        shown[name] = value
+
+
 def run(node, ctx) -> None:
     graph = ctx.graph
     started_ns = time.time_ns() - int((time.monotonic() - node.status.started) * 1e9)
@@ -34,6 +41,7 @@ def run(node, ctx) -> None:
     cameras = ctx.rig.names if ctx.rig else []
     watch = StatusWatch(graph.status_endpoints(cameras, _publishers(ctx)).values()) if graph else None
     log.info("recording %s to %s", ", ".join(ctx.options.topics or ["every family"]), ctx.options.output)
+    shown: dict[str, float] = {}
     try:
         quiet_until = give_up = None
         while True:
@@ -51,8 +59,7 @@ def run(node, ctx) -> None:
                     node.sleep_until(0)  # beat during a long backlog
             for beat in watch.poll() if watch else []:
                 rec.heartbeat(beat)
-            for name, value in rec.gauges().items():
-                node.gauge(name, value)
+            _show(node, rec, shown)
             if batch:
                 quiet_until = None if node.running else time.monotonic() + ctx.options.drain_s
             else:
@@ -68,5 +75,4 @@ def run(node, ctx) -> None:
         if watch:
             watch.close()
         rec.close()
-        for name, value in rec.gauges().items():
-            node.gauge(name, value)
+        _show(node, rec, shown)

@@ -137,4 +137,4 @@ def test_the_service_shell_records_what_the_runtime_hands_it(tmp_path):
     from kagami.recorder.reader import Recording
 
     assert Recording(tmp_path / "s.mcap").counts == {"effectors": 5}
-    assert node.status.gauges["recorded"] == 5
+    assert node.status.counters["recorded"] == 5 and node.status.counters["lost"] == 0
