@@ -67,7 +67,8 @@ def for_asf(tree: Tree) -> Recipe:
             out["hand_dir"][side] = (ix(f"{s}wrist"), ix(f"{s}hand"))
     except ValueError as exc:
         raise MotionFileError(tree.source, None, f"the skeleton lacks a CMU bone ({exc}); kagami reads ASF "
-                                                 "skeletons with CMU's bone names (thorax, head, lclavicle, lhumerus, ...)") from None
+                                                 "skeletons with CMU's bone names (thorax, head, lclavicle, "
+                                                 "lhumerus, ...)") from None
     return Recipe(pelvis=pelvis, spine=spine, neck=neck, head=(int(tree.parents[head]), head, 0.5),
                   head_frame=head, root_frame=0, **out)
 
@@ -82,7 +83,8 @@ def _side(name: str) -> str | None:
         return "left"
     if n.startswith("right") or n.endswith(("right", ".r", "_r")) or n.startswith(("r_", "r.")):
         return "right"
-    if re.match(r"^[lr](?=(collar|clavicle|shoulder|uparm|upperarm|humerus|arm|forearm|lowerarm|elbow|radius|wrist|hand))", n):
+    if re.match(r"^[lr](?=(collar|clavicle|shoulder|uparm|upperarm|humerus|arm|forearm|lowerarm|elbow|radius"
+                r"|wrist|hand))", n):
         return "left" if n[0] == "l" else "right"
     return None
 

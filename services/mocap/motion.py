@@ -181,7 +181,6 @@ class Motion:
 def _rest_from_clip(m: Motion, sk: body_mod.Skeleton) -> np.ndarray:
     """(N, 3) rest pose: the torso links' median directions in the pelvis frame of each frame,
     arms hanging as the base skeleton's, then every link set to its length, parent first."""
-    ix = sk.index
     R = np.transpose(m.pelvis_frames, (0, 2, 1))          # world -> (left, forward, up)
     rest_dirs = {}
     for i, name in enumerate(sk.links):

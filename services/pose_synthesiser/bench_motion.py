@@ -105,7 +105,8 @@ def evaluate_motion(frames, sk, options: dict | None = None, solvers=SOLVERS) ->
     runs = {k: MotionRun() for k in solvers}
     clock, cpu = time.perf_counter, time.process_time
     for t, truth in frames:
-        pts = dict(truth["measured"]) if "measured" in truth else {p: truth[p] for p in ("face", "left_hand", "right_hand")}
+        pts = (dict(truth["measured"]) if "measured" in truth
+               else {p: truth[p] for p in ("face", "left_hand", "right_hand")})
         for name, synth in synths.items():
             t0, c0 = clock(), cpu()
             res, _, _ = synth.solve(pts, t, warm=True)

@@ -1,6 +1,5 @@
 """Body-part fitting: +Z along each link, orthonormal frames, a twist that moves continuously."""
 import numpy as np
-import pytest
 
 from kagami.runtime import body as skeleton
 from kagami.pose_synthesiser.fabrik import FabrikSolver, fabrik_chain
@@ -58,7 +57,8 @@ def test_parts_follow_a_motion_continuously():
             d = np.subtract(out["joints"][link["to"]], out["joints"][link["from"]])
             R = quat_to_matrix(np.array([link["rotation"]]))[0]
             np.testing.assert_allclose(R[:, 2], d / np.linalg.norm(d), atol=1e-9)
-            np.testing.assert_allclose(link["position"], np.add(out["joints"][link["to"]], out["joints"][link["from"]]) / 2)
+            mid = np.add(out["joints"][link["to"]], out["joints"][link["from"]]) / 2
+            np.testing.assert_allclose(link["position"], mid)
         q = np.array([out["links"][n]["rotation"] for n in SK.links])
         if prev is not None:
             assert np.all(np.einsum("ij,ij->i", q, prev) > 0.98), "a part's frame jumped between frames"

@@ -91,7 +91,8 @@ def test_unknown_posture_keeps_the_frame():
 
 
 def test_hard_inputs_never_cost_a_frame():
-    inputs = [effectors(0, left=(5.0, -9.0, 3.0), right=None), effectors(1, left=(0.0, 0.0, 0.9), right=(0.0, 0.0, 0.9)),
+    inputs = [effectors(0, left=(5.0, -9.0, 3.0), right=None),
+              effectors(1, left=(0.0, 0.0, 0.9), right=(0.0, 0.0, 0.9)),
               effectors(2, left=(float("nan"), 0, 0), right=(1e30, 0, 0))]
     out = run(inputs).on("skeleton")
     assert len(out) == 3
