@@ -39,6 +39,7 @@ TOOLS = {
         "record": "kagami.recorder.bench:main",
         "affordance": "kagami.affordance_engine.bench:main",
         "render": "kagami.renderer.bench:main",
+        "pipeline": "kagami.launch.bench_pipeline:main",
     },
     "calibrate": {
         "cameras": "kagami.calibration.cli:main",
