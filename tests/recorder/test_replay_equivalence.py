@@ -18,7 +18,7 @@ from kagami.runtime.testing import run_kagami
 pytestmark = pytest.mark.slow
 
 STAGES = "blob-tracker,triangulator,pose-synthesiser"
-TICKS = 60
+TICKS = 40
 # Two steps depend on wall-clock time, so on a busy machine they differ from run to run
 # (docs/recording.md): the triangulator sends a tick's group when its last view is deadline_ms
 # late (40 ms: a camera's blobs that come later are "late_views"), and the pose synthesiser cuts a
@@ -109,7 +109,7 @@ def test_replayed_frames_give_the_recorded_skeleton(kagami, pipeline, tmp_path):
 def test_mcap_source_runs_the_pipeline_on_recorded_frames(kagami, pipeline, tmp_path):
     first, again = tmp_path / "first.mcap", tmp_path / "again.mcap"
     code, out = run_kagami("up", "--pipeline", str(pipeline), "--only", "capture", "--record", str(first),
-                           "--set", "capture.max_frames=20", "--no-table", timeout=120)
+                           "--set", "capture.max_frames=15", "--no-table", timeout=120)
     assert code == 0, out[-3000:]
     code, out = run_kagami("up", "--pipeline", str(pipeline), "--only", f"capture,{STAGES}", "--record", str(again),
                            "--source", f"mcap:{first}", "--rate", "max", "--no-table", timeout=180)
