@@ -83,7 +83,7 @@ class McapSource(FrameSource):
 
     def _ticks(self):
         topics = self.topics + (["truth"] if self.truth else [])
-        seq, images, truth, frame_index = None, {}, None, 0
+        seq, stamp, images, truth, frame_index = None, 0, {}, None, 0
         for rec in self.recording.records(topics):
             msg = rec.message()
             if seq is not None and msg.seq != seq and images:

@@ -41,7 +41,8 @@ def _cpu_s(pid: int) -> float | None:
 def main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="kagami bench record", description=__doc__.split("\n\n")[0])
     p.add_argument("--duration", type=float, default=60.0, help="seconds to record (default 60)")
-    p.add_argument("-o", "--output", default="out/bench_record.mcap", help="the recording (default out/bench_record.mcap)")
+    p.add_argument("-o", "--output", default="out/bench_record.mcap",
+                   help="the recording (default out/bench_record.mcap)")
     p.add_argument("--keep", action="store_true", help="keep the recording (it is large: about 1 GB a minute)")
     p.add_argument("--compression", default="zstd", choices=["zstd", "lz4", "none"])
     p.add_argument("--pipeline", help="pipeline.yaml (default: config/pipeline.yaml)")

@@ -12,7 +12,6 @@ import json
 import logging
 import os
 import signal
-import sys
 
 from kagami.runtime.errors import KagamiError
 from kagami.runtime.logs import setup_logging

@@ -170,5 +170,5 @@ def export(path: str | Path, fmt: str, output: str | Path, topics: list[str] | N
         n = export_foxglove(rec, out, progress)
     else:
         raise RecordingReadError(f"unknown export format {fmt!r}: csv, jsonl, bvh or foxglove")
-    return [*rec.summary_lines(), f"wrote {out} ({fmt}): {n} {'frames' if fmt == 'bvh' else 'rows' if fmt in ('csv', 'jsonl') else 'messages'}, "
-            f"{out.stat().st_size / 1e6:.2f} MB"]
+    unit = "frames" if fmt == "bvh" else "rows" if fmt in ("csv", "jsonl") else "messages"
+    return [*rec.summary_lines(), f"wrote {out} ({fmt}): {n} {unit}, {out.stat().st_size / 1e6:.2f} MB"]

@@ -61,7 +61,8 @@ def select(topics: Iterable[str], wanted: Iterable[str] | None) -> list[str]:
     for w in wanted:
         hit = [t for t in topics if t == w or t.split("/", 1)[0] == w]
         if not hit:
-            raise RecordingReadError(f"the recording has no topic {w!r}; it has: {', '.join(sorted(topics)) or 'nothing'}")
+            raise RecordingReadError(f"the recording has no topic {w!r}; it has: "
+                                     f"{', '.join(sorted(topics)) or 'nothing'}")
         out += [t for t in hit if t not in out]
     return out
 
