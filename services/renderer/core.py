@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import logging
 
+import cv2
 import numpy as np
 
 from kagami.runtime.body import Skeleton
@@ -125,9 +126,8 @@ class RoomRenderer:
                     n.mesh.is_visible = True
         room_rgb, room_depth = self._room_layer
         rgb, depth = self._draw()
-        nearer = depth < room_depth
         out = room_rgb.copy()
-        np.copyto(out, rgb, where=nearer[:, :, None])
+        cv2.copyTo(rgb, np.less(depth, room_depth).view(np.uint8), out)   # nearer than the room
         return out
 
     def _draw(self) -> tuple[np.ndarray, np.ndarray]:

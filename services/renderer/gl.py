@@ -14,6 +14,7 @@ from __future__ import annotations
 import ctypes
 import logging
 import os
+import sys
 
 import numpy as np
 
@@ -35,7 +36,12 @@ def pyrender_module(platform: str | None = None):
     global _PYRENDER
     if _PYRENDER is not None:
         return _PYRENDER
-    os.environ.setdefault("PYOPENGL_PLATFORM", platform or "osmesa")
+    chosen = os.environ.setdefault("PYOPENGL_PLATFORM", platform or "osmesa")
+    loaded = sys.modules.get("OpenGL.platform")
+    if loaded is not None and chosen == "osmesa" and not hasattr(getattr(loaded, "PLATFORM", None), "OSMesa"):
+        raise ConfigError("OpenGL was imported before kagami.renderer.gl chose the offscreen platform, so it "
+                          f"uses {type(loaded.PLATFORM).__name__}; import kagami.renderer first, or set "
+                          "PYOPENGL_PLATFORM=osmesa in the environment")
     if not hasattr(np, "infty"):
         np.infty = np.inf
     try:

@@ -130,13 +130,14 @@ class LiveView:
         blobs = self.blobs[cam].body if self.blobs[cam] is not None else None
         markers = self.markers[cam].body if self.markers[cam] is not None else None
         overlay, tracks = self.overlays[cam], {k: list(v) for k, v in self.overlays[cam].tracks.items()}
-        quality = self.opts.jpeg_quality
+        quality, width = self.opts.jpeg_quality, self.opts.camera_width
         n_blobs = sum(1 for b in ((blobs or {}).get("blobs") or {}).values() if b)
         n_markers = len((markers or {}).get("markers") or [])
         note = "" if blobs is not None else "no tracker output"
         self.hub.put_image(f"camera/{cam}", meta={"seq": frame_seq, "stamp_ns": stamp, "blobs": n_blobs,
                                                   "markers": n_markers, "note": note},
-                           make=lambda: encode_jpeg(overlay.draw(image, blobs, markers, tracks=tracks), quality))
+                           make=lambda: encode_jpeg(overlay.draw(image, blobs, markers, tracks=tracks,
+                                                                 width=width), quality))
 
     def on_status(self, body: dict) -> None:
         """A heartbeat from ``status/<instance>``."""

@@ -22,6 +22,7 @@ class Options:
     web_host: str = "127.0.0.1"             # where the live view listens
     web_port: int = 8080                    # its port (0: any free port, logged)
     camera_fps: float = 15.0                # live view: at most this many pictures/s per camera per browser
+    camera_width: int = 480                 # live view: camera pictures scaled to this width (0: as captured)
     video: str | None = None                # write every rendered picture to this video file (.mp4, .avi)
     video_fps: float = 30.0                 # the video's frame rate (frames per second)
     idle_s: float = 1.0                     # a skeleton (else a scene, else frames) seen this recently

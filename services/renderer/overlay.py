@@ -51,36 +51,45 @@ class CameraOverlay:
                     self.tracks[label].clear()
 
     def draw(self, image: np.ndarray, blobs: dict | None, markers: dict | None,
-             stale: bool = False, tracks: dict | None = None) -> np.ndarray:
-        """A copy of ``image`` (BGR) with the overlays; ``blobs``/``markers`` may be None (not seen).
-        ``tracks``: a copy of :attr:`tracks` to draw (another thread may be adding to them)."""
-        out = np.array(image, copy=True)
+             stale: bool = False, tracks: dict | None = None, width: int = 0) -> np.ndarray:
+        """``image`` (BGR, not modified) with the overlays drawn on a copy; ``blobs``/``markers`` may
+        be None (not seen).  ``tracks``: a copy of :attr:`tracks` to draw (another thread may be
+        adding to them).  ``width`` > 0: the picture is first scaled to that width (pixels)."""
+        h0, w0 = image.shape[:2]
+        k = width / w0 if 0 < width < w0 else 1.0
+        out = (cv2.resize(image, (width, max(1, round(h0 * k))), interpolation=cv2.INTER_AREA) if k != 1.0
+               else np.array(image, copy=True))
         h, w = out.shape[:2]
-        scale = max(0.4, w / 1000.0)
+        scale = max(0.35, w / 1000.0)
+
+        def at(p):
+            q = _point(p)
+            return None if q is None else (int(round(q[0] * k)), int(round(q[1] * k)))
+
         for label, track in (tracks if tracks is not None else self.tracks).items():
             if len(track) > 1:
-                cv2.polylines(out, [np.array(track, np.int32)], False, COLOURS[label], 1, cv2.LINE_AA)
+                pts = np.array([(x * k, y * k) for x, y in track], np.int32)
+                cv2.polylines(out, [pts], False, COLOURS[label], 1, cv2.LINE_AA)
         for label, blob in ((blobs or {}).get("blobs") or {}).items():
             if not isinstance(blob, dict) or label not in COLOURS:
                 continue
             colour = COLOURS[label]
             bbox = blob.get("bbox")
             if isinstance(bbox, (list, tuple)) and len(bbox) == 4:
-                x, y, bw, bh = (int(round(float(v))) for v in bbox)
+                x, y, bw, bh = (int(round(float(v) * k)) for v in bbox)
                 cv2.rectangle(out, (x, y), (x + bw, y + bh), colour, 2 if blob.get("confidence", 1) > 0.5 else 1)
-            c = _point(blob.get("centroid"))
+            c = at(blob.get("centroid"))
             if c is not None:
-                cv2.drawMarker(out, c, colour, cv2.MARKER_CROSS, 14, 2)
+                cv2.drawMarker(out, c, colour, cv2.MARKER_CROSS, max(6, int(14 * k)), 2)
                 text = f"{label} #{blob.get('track_id', '?')} {float(blob.get('confidence', 0)):.2f}"
                 if blob.get("source") not in (None, "blob"):
                     text += f" ({blob['source']})"
-                cv2.putText(out, text, (c[0] + 8, max(12, c[1] - 8)), cv2.FONT_HERSHEY_SIMPLEX, scale,
-                            (0, 0, 0), 3, cv2.LINE_AA)
-                cv2.putText(out, text, (c[0] + 8, max(12, c[1] - 8)), cv2.FONT_HERSHEY_SIMPLEX, scale,
-                            colour, 1, cv2.LINE_AA)
+                org = (c[0] + 6, max(10, c[1] - 6))
+                cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 3, cv2.LINE_AA)
+                cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, colour, 1, cv2.LINE_AA)
         for marker in (markers or {}).get("markers") or []:
             corners = marker.get("corners") if isinstance(marker, dict) else None
-            pts = [p for p in (_point(q) for q in (corners or [])) if p is not None]
+            pts = [p for p in (at(q) for q in (corners or [])) if p is not None]
             if len(pts) == 4:
                 cv2.polylines(out, [np.array(pts, np.int32)], True, MARKER, 2, cv2.LINE_AA)
                 cv2.putText(out, f"id {marker.get('id')}", pts[0], cv2.FONT_HERSHEY_SIMPLEX, scale, MARKER, 1)
@@ -90,7 +99,7 @@ class CameraOverlay:
         if stale:
             banner = ("image stale; " + banner).strip("; ")
         if banner:
-            cv2.putText(out, banner, (8, h - 10), cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 255), 2, cv2.LINE_AA)
+            cv2.putText(out, banner, (6, h - 8), cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 255), 1, cv2.LINE_AA)
         return out
 
 
