@@ -20,7 +20,8 @@ BG, INK, GRID = (250, 250, 250), (40, 40, 40), (215, 215, 215)
 
 def _save(path: Path, img: np.ndarray) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(path), img):
+    params = [cv2.IMWRITE_JPEG_QUALITY, 85] if path.suffix.lower() in (".jpg", ".jpeg") else []
+    if not cv2.imwrite(str(path), img, params):
         raise KagamiError(f"could not write {path}; give a .png path in a writable folder")
     return path
 
