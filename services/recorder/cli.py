@@ -141,7 +141,7 @@ def export_main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="kagami export", description="Convert a recording: csv/jsonl "
                                 "(effectors, skeleton), bvh (the avatar), foxglove (an MCAP the Foxglove app shows).")
     p.add_argument("file", help="a recording (.mcap)")
-    p.add_argument("--format", required=True, choices=["csv", "jsonl", "bvh", "foxglove"])
+    p.add_argument("--format", required=True, choices=["csv", "jsonl", "bvh", "foxglove", "sheet"])
     p.add_argument("-o", "--output", required=True, help="the file to write")
     p.add_argument("--topics", help="csv/jsonl: topics or families (default: effectors,skeleton)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

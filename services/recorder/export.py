@@ -7,6 +7,8 @@
 - ``bvh``: the avatar's motion from ``skeleton`` (:mod:`kagami.recorder.bvh`: Y up, cm).
 - ``foxglove``: an MCAP of ``json`` messages with ``jsonschema`` schemas
   (:mod:`kagami.recorder.foxglove`): camera images, the avatar, the effectors, the room.
+- ``sheet``: a JPEG of a few moments, the recorded skeleton drawn into the recorded frames
+  (:mod:`kagami.recorder.sheet`).
 
 Every format shows a progress bar (stderr) and ends with a summary: topics, messages, duration,
 size.  A recording without the topics a format needs is a RecordingReadError naming them.
@@ -168,7 +170,11 @@ def export(path: str | Path, fmt: str, output: str | Path, topics: list[str] | N
         n = export_bvh(rec, out, progress)
     elif fmt == "foxglove":
         n = export_foxglove(rec, out, progress)
+    elif fmt == "sheet":
+        from .sheet import write_sheet
+
+        n = write_sheet(rec, out)
     else:
-        raise RecordingReadError(f"unknown export format {fmt!r}: csv, jsonl, bvh or foxglove")
-    unit = "frames" if fmt == "bvh" else "rows" if fmt in ("csv", "jsonl") else "messages"
+        raise RecordingReadError(f"unknown export format {fmt!r}: csv, jsonl, bvh, foxglove or sheet")
+    unit = {"sheet": "moments", "bvh": "frames", "csv": "rows", "jsonl": "rows"}.get(fmt, "messages")
     return [*rec.summary_lines(), f"wrote {out} ({fmt}): {n} {unit}, {out.stat().st_size / 1e6:.2f} MB"]

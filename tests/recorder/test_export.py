@@ -18,6 +18,7 @@ from kagami.runtime.body import load as load_skeleton
 from kagami.runtime.messages import Message, decode, encode
 from kagami.runtime.testing import FakeNode
 from kagami.runtime.context import ServiceContext
+from kagami.runtime.paths import config_dir
 
 FAMILIES = ["frames", "truth", "blobs", "markers", "effectors", "skeleton"]
 T0 = 1_700_000_000_000_000_000
@@ -42,8 +43,9 @@ def _pose(sk, k: int) -> np.ndarray:
 @pytest.fixture
 def recording(tmp_path):
     sk = load_skeleton().scaled(1.70)
-    rec = Recorder(Options(output=str(tmp_path / "run.mcap")), FAMILIES)
-    image = np.full((48, 64, 3), 90, np.uint8)
+    rec = Recorder(Options(output=str(tmp_path / "run.mcap")), FAMILIES,
+                   cameras_path=config_dir() / "cameras" / "studio.yaml")
+    image = np.full((480, 640, 3), 90, np.uint8)
     for seq in range(12):
         pose = _pose(sk, seq)
         rec.offer(_wire("frames/cam0", "frame", {"camera": "cam0", "image": image, "frame_index": seq}, seq))
@@ -107,7 +109,7 @@ def test_foxglove_export_is_json_with_jsonschema(recording, tmp_path):
             jsonschema.validate(doc, json.loads(schema.data))
             if channel.topic == "/cam0/image":
                 image = cv2.imdecode(np.frombuffer(base64.b64decode(doc["data"]), np.uint8), cv2.IMREAD_COLOR)
-                assert image.shape == (48, 64, 3) and doc["format"] == "jpeg"
+                assert image.shape == (480, 640, 3) and doc["format"] == "jpeg"
             if channel.topic == "/avatar":
                 entity = doc["entities"][0]
                 assert entity["frame_id"] == "world" and len(entity["spheres"]) == 10
@@ -138,3 +140,13 @@ def test_the_service_shell_records_what_the_runtime_hands_it(tmp_path):
 
     assert Recording(tmp_path / "s.mcap").counts == {"effectors": 5}
     assert node.status.counters["recorded"] == 5 and node.status.counters["lost"] == 0
+
+
+def test_sheet_draws_the_skeleton_into_the_recorded_frames(recording, tmp_path):
+    path, _ = recording
+    lines = export(path, "sheet", tmp_path / "sheet.jpg", progress=False)
+    assert any("3 moments" in line for line in lines)
+    sheet = cv2.imread(str(tmp_path / "sheet.jpg"))
+    assert sheet.shape == (3 * 240, 320, 3)  # three moments of the one recorded camera, 320 px wide
+    red = (sheet[:, :, 2] > 150) & (sheet[:, :, 0] < 100) & (sheet[:, :, 1] < 100)
+    assert red.sum() > 200  # the links are drawn over the grey frames

@@ -57,6 +57,7 @@ def _replay_into(kagami, pipeline, recording, out, services: str, topics: str) -
     up.proc.send_signal(signal.SIGINT)
     code, text = up.wait(30)
     assert code == 0, text[-3000:]
+    assert Recording(out).complete  # SIGINT: the recorder finished its file (summary, index)
 
 
 def _joints(body: dict) -> np.ndarray:
