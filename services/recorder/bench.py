@@ -114,6 +114,9 @@ def main(argv: list[str]) -> int:
     print(f"capture reached {ticks / max(rec.duration_s, 1e-9):.1f} ticks/s of the asked 30 "
           f"({len(cameras)} cameras; a busy machine lowers it)")
     print(f"CPU over {wall:.0f} s (% of one core):")
+    used = {n: cpu1[n] - cpu0[n] for n in pids if cpu0.get(n) is not None and cpu1.get(n) is not None}
+    if "recorder" in used and sum(used.values()) > 0:
+        print(f"  the recorder's share of the pipeline's CPU: {100 * used['recorder'] / sum(used.values()):.1f} %")
     for name in sorted(pids):
         if cpu0.get(name) is not None and cpu1.get(name) is not None:
             print(f"  {name:<18}{100 * (cpu1[name] - cpu0[name]) / wall:6.1f} %")

@@ -83,8 +83,9 @@ def plan(graph: Graph, recording: Recording, topics: list[str] | None, cameras: 
     for family in families:
         spec = graph.publisher_of(family)
         if spec.replicas == "per_camera":
-            raise ConfigError(f"replaying {family!r}: its publisher {spec.name} runs one replica per camera; "
-                              "replay its topics one camera at a time is not supported yet")
+            raise ConfigError(f"replaying {family!r}: its publisher {spec.name} runs one process per camera "
+                              "(replicas: per_camera), each on its own port; a replay binds one port per "
+                              "family, so set replicas: single to replay it")
         outputs[family] = graph.bind_endpoint(Instance(spec), family)
         if spec.name not in replaced:
             replaced.append(spec.name)
