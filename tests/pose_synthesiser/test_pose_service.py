@@ -105,3 +105,16 @@ def test_hard_inputs_never_cost_a_frame():
 def test_bad_option_is_refused():
     with pytest.raises(ConfigError):
         run([], face_heading="sideways")
+
+
+def test_the_swivel_model_switched_on_in_the_graph_moves_the_elbows():
+    """``--set pose-synthesiser.swivel=true`` (a string, as from the command line) reaches the core:
+    same pins, same exact links, the elbows where the model puts them rather than where gravity does."""
+    inputs = [effectors(i, left=(0.30, -0.30, 1.10), right=(-0.25, -0.35, 0.85)) for i in range(3)]
+    paper = run(list(inputs)).on("skeleton")[-1].body
+    ours = run(list(inputs), swivel="true", continuity="true").on("skeleton")[-1].body
+    for body in (paper, ours):
+        assert body["residual_m"] <= 1e-3
+        assert np.allclose(body["joints"]["left_hand"], [0.30, -0.30, 1.10], atol=1e-6)
+    moved = np.linalg.norm(np.subtract(ours["joints"]["left_elbow"], paper["joints"]["left_elbow"]))
+    assert moved > 0.01
