@@ -16,8 +16,8 @@ import logging
 
 from kagami.runtime.errors import ConfigError
 
-from .engine import Engine
 from .scene_file import load_scene_file
+from .switching import make_engine, report_switches, start_scene
 
 log = logging.getLogger(__name__)
 
@@ -30,6 +30,8 @@ class Options:
     clock: str = "stamp"        # the engine's time: "stamp" (capture time, live) or "seq" (tick
                                 #   / fps: a replay at `--rate max` runs at the script's pace)
     fps: float = 30.0           # with clock "seq": ticks per second of the source
+    selector: bool = True       # the scene selector (config/selector.yaml) in every scene: switch
+                                #   scenes by gesture (docs/affordances.md)
 
     def __post_init__(self):
         if self.clock not in ("stamp", "seq") or not self.fps > 0:
@@ -41,22 +43,24 @@ OPTIONS = Options
 
 
 def scene_name(options: Options, graph=None) -> str:
-    """The scene to load: the option, else the capture scenario of the graph, else ``tea``."""
+    """The scene to load: the option, else the capture scenario of the graph, else ``tea`` (a
+    studio tour's first scene for a tour)."""
     if options.scene:
-        return options.scene
+        return start_scene(options.scene)
     capture = getattr(graph, "services", {}).get("capture") if graph is not None else None
-    return str((getattr(capture, "options", None) or {}).get("scenario") or "tea")
+    return start_scene(str((getattr(capture, "options", None) or {}).get("scenario") or "tea"))
 
 
 def run(node, ctx) -> None:
     scene = load_scene_file(scene_name(ctx.options, ctx.graph))
-    engine = Engine(scene, history_s=ctx.options.history_s)
+    engine = make_engine(scene, ctx.options.history_s, ctx.options.selector)
     ctx.log.info("scene %s: %d objects (%s)", scene.name, len(scene.objects), scene.source)
     node.gauge("scene", scene.name)
 
     def handle(msg) -> None:
         t_s = msg.seq / ctx.options.fps if ctx.options.clock == "seq" else msg.stamp_ns * 1e-9
         step = engine.step(msg.body, t_s, msg.seq)   # a MessageError is counted by serve
+        report_switches(node, engine)                # the scene gauge; a switch refused
         for problem in step.problems:
             node.report_error("malformed", f"{msg.topic} seq {msg.seq}: {problem}; that point is "
                                            "treated as unseen this tick")

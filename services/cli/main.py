@@ -38,6 +38,7 @@ TOOLS = {
         "pose": "kagami.pose_synthesiser.bench:main",
         "record": "kagami.recorder.bench:main",
         "affordance": "kagami.affordance_engine.bench:main",
+        "tour": "kagami.affordance_engine.tour_bench:main",
         "render": "kagami.renderer.bench:main",
         "pipeline": "kagami.launch.bench_pipeline:main",
     },
@@ -142,7 +143,9 @@ def cmd_up(args) -> int:
     if "affordance-engine" in services:  # a bad scene file stops `up` before anything starts
         from kagami.affordance_engine.scene_file import load_scene_file
         from kagami.affordance_engine.service import Options, scene_name
-        load_scene_file(overrides.get("affordance-engine", {}).get("scene") or scene_name(Options(), graph))
+        from kagami.affordance_engine.switching import start_scene
+        load_scene_file(start_scene(overrides.get("affordance-engine", {}).get("scene")
+                                    or scene_name(Options(), graph)))
     table = sys.stdout.isatty() and not args.no_table
     log_dir = Path(args.log_dir) if args.log_dir else None
     if table and log_dir is None:  # the live table owns the terminal: service logs go to files
@@ -179,7 +182,8 @@ def build_parser() -> argparse.ArgumentParser:
     up = sub.add_parser("up", help="run the pipeline, every service a supervised process")
     up.add_argument("--source", help="synthetic (default) | camera:0,1 | video:DIR | mcap:FILE (a recording)")
     up.add_argument("--record", metavar="FILE.mcap", help="record every stream into this MCAP file (docs/recording.md)")
-    up.add_argument("--scenario", help="tea | handshake | door | turntable (synthetic studio)")
+    up.add_argument("--scenario", help="tea | handshake | door | turntable (synthetic studio), or a tour "
+                    "of config/selector.yaml (tour: every scene, switched by gesture)")
     up.add_argument("--rate", help="replay rate of a video folder: fps, or 'max'")
     up.add_argument("--loop", action="store_true", help="loop a video folder instead of ending")
     up.add_argument("--seed", type=int, help="seed of the synthetic studio")

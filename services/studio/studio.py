@@ -35,6 +35,7 @@ from .draw_room import RoomView, render_room
 from .captured import CapturedPerformer, Placement, clip_height_m, load_motion
 from .performer import Performer, Skeleton
 from .script import Script
+from .tour import is_tour, tour_script
 from kagami.runtime.yamlfile import load_yaml
 
 log = logging.getLogger(__name__)
@@ -125,7 +126,7 @@ class Studio:
             clip = load_motion(motion) if isinstance(motion, (str, Path)) else motion
             self.scenario = f"motion:{Path(str(clip.source).split(',')[-1].strip()).stem}"
             height_m = height_m or clip_height_m(clip)
-        if motion is None and self.scenario not in SCENARIOS and not (
+        if motion is None and self.scenario not in SCENARIOS and not is_tour(self.scenario) and not (
                 re.fullmatch(r"[A-Za-z0-9_-]+", self.scenario)
                 and (config_dir() / "scenes" / f"{self.scenario}.yaml").is_file()):
             raise ConfigError(f"unknown studio scenario {scenario!r}; pick one of {', '.join(SCENARIOS)} "
@@ -134,7 +135,7 @@ class Studio:
         look = self.scene["performer"]
         self.skeleton = Skeleton.load(height_m or look.get("height_m"))
         if motion is None:
-            self.script = Script.load(self.scenario)
+            self.script = tour_script(self.scenario) if is_tour(self.scenario) else Script.load(self.scenario)
             self.performer = Performer(self.script, self.skeleton, seed=self.seed)
         else:
             self.script = None

@@ -1,0 +1,124 @@
+"""``kagami bench tour``: the studio tours every scene by gesture alone, through the whole pipeline.
+
+``kagami up --scenario tour --rate max`` (studio -> tracker -> triangulator -> affordance engine ->
+pose synthesiser -> renderer, real processes on a private copy of the graph with its ports moved)
+while ``kagami tap`` records ``events`` and ``view``.  Printed: every scene switch (from, to, hand)
+with its latency, split in two —
+
+- *gesture → decision*: from the hands going up (``detail.gesture_start_s``) to the tick the button
+  press switched the scene (script seconds: at the studio's 30 fps, wall seconds live);
+- *decision → screen*: from that tick's capture (its ``stamp_ns``) to the renderer publishing the
+  first ``view`` that drew the new scene (``scene_seq`` at or after the switch; the renderer's send
+  time in the view's trace), wall milliseconds through the real processes;
+
+and each scene's own events between the switches.  The baseline beside it: the same pipeline's
+capture-to-view latency of every other tick (what any change of the scene costs anyway).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from kagami.runtime.testing import KagamiProcess, kagami_cmd
+
+from .bench import private_pipeline
+
+TOPICS = ("events", "view")
+
+
+def run_tour(tour: str = "tour", offset: int = 1700, timeout_s: float = 600.0, folder: Path | None = None,
+             extra: tuple = ()) -> list[dict]:
+    """One pass of the tour through the whole pipeline: the tapped rows (tap --json)."""
+    folder = Path(folder or tempfile.mkdtemp(prefix=f"kagami-{tour}-"))
+    pipeline = private_pipeline(folder, offset)
+    out = folder / f"{tour}.jsonl"
+    with open(out, "w") as sink:
+        tap_proc = subprocess.Popen(kagami_cmd("tap", *TOPICS, "--json", "--pipeline", str(pipeline),
+                                               "--timeout", "120"), stdout=sink, stderr=subprocess.DEVNULL,
+                                    start_new_session=True)
+        try:
+            time.sleep(1.5)            # the tap connects first, so it misses nothing
+            up = KagamiProcess("up", "--pipeline", str(pipeline), "--scenario", tour, "--rate", "max",
+                               "--set", "capture.loop=false", "--set", "renderer.web=false", "--no-table",
+                               "--duration", str(int(timeout_s)), *extra)
+            code, text = up.wait(timeout_s + 30)
+            if code != 0 or "capture reached the end of its source" not in text:
+                raise RuntimeError(f"kagami up --scenario {tour} did not finish its script (exit {code}):\n"
+                                   + text[-3000:])
+            time.sleep(1.0)
+        finally:
+            tap_proc.terminate()
+            tap_proc.wait(10)
+    return [json.loads(line) for line in out.read_text().splitlines() if line.startswith("{")]
+
+
+def _sent_ns(row: dict, stage: str) -> int | None:
+    """The send time (ns, wall) of ``stage`` in a row's trace (hops ``[stage, recv_ns, send_ns]``)."""
+    for hop in row.get("trace") or []:
+        if str(hop[0]).startswith(stage):
+            return int(hop[2])
+    return None
+
+
+def analyse(rows: list[dict], fps: float = 30.0) -> dict:
+    """Switches with their latencies, each scene's events, the baseline capture-to-view latency."""
+    events = sorted((r for r in rows if r["topic"] == "events"), key=lambda r: r["seq"])
+    views = sorted((r for r in rows if r["topic"] == "view"), key=lambda r: r["seq"])
+    switches, per_scene, current = [], {}, None
+    for r in events:
+        b = r["body"]
+        if b["type"] == "scene_switch":
+            d = b["detail"]
+            shown = next((v for v in views if v["body"]["scene_seq"] >= r["seq"]), None)
+            sent = _sent_ns(shown, "renderer") if shown else None
+            switches.append({"from": d["from"], "to": d["to"], "hand": b["hand"], "seq": r["seq"],
+                             "gesture_to_decision_s": d["took_s"],
+                             "decision_to_screen_ms": None if sent is None else round((sent - r["stamp_ns"]) / 1e6, 1)})
+            current = d["to"]
+            continue
+        scene = b["scene"] if current is None else current
+        if not b["type"].startswith("selector") and not (b["type"] == "release"
+                                                         and b["detail"].get("reason") == "scene_switch"):
+            per_scene.setdefault(scene, []).append(f"{b['type']}({b['object']})")
+    base = [(s - v["stamp_ns"]) / 1e6 for v in views if (s := _sent_ns(v, "renderer")) is not None]
+    return {"switches": switches, "events": per_scene,
+            "selector_opens": sum(r["body"]["type"] == "selector_open" for r in events),
+            "views": len(views),
+            "capture_to_view_ms_median": round(float(np.median(base)), 1) if base else None,
+            "capture_to_view_ms_p95": round(float(np.percentile(base, 95)), 1) if base else None}
+
+
+def main(argv: list[str]) -> int:
+    p = argparse.ArgumentParser(prog="kagami bench tour", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--tour", default="tour", help="a tour of config/selector.yaml")
+    p.add_argument("--port-offset", type=int, default=1700, help="move the private graph's ports by this")
+    p.add_argument("--json", action="store_true", help="print the figures as one JSON object")
+    args = p.parse_args(argv)
+    t0 = time.perf_counter()
+    fig = analyse(run_tour(args.tour, args.port_offset))
+    fig["wall_s"] = round(time.perf_counter() - t0, 1)
+    if args.json:
+        print(json.dumps(fig))
+        return 0
+    print(f"== {args.tour}: {fig['views']} views in {fig['wall_s']} s, selector opened {fig['selector_opens']} times")
+    for s in fig["switches"]:
+        total = s["gesture_to_decision_s"] + (s["decision_to_screen_ms"] or 0) / 1e3
+        print(f"   {s['from']} -> {s['to']} ({s['hand']}): gesture -> decision {s['gesture_to_decision_s']:.2f} s "
+              f"(script), decision -> screen {s['decision_to_screen_ms']} ms (wall); total {total:.2f} s")
+    print(f"   baseline, capture -> view of every tick: median {fig['capture_to_view_ms_median']} ms, "
+          f"p95 {fig['capture_to_view_ms_p95']} ms")
+    for scene, evs in fig["events"].items():
+        print(f"   {scene}: {', '.join(evs)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
