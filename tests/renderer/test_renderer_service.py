@@ -145,3 +145,20 @@ def test_video_option_writes_the_rendered_run(rig, skeleton, tmp_path):
     while cap.read()[0]:
         n += 1
     assert n == 5 and int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)) == 160
+
+
+def test_with_the_tracker_down_cameras_are_shown_bare_and_it_is_said(rig):
+    hub = LiveHub()
+    stage = LiveView(service.OPTIONS(**SMALL), rig, body.load(), hub, lambda *a: None, lambda *a: None)
+    stage.started -= 10.0
+    for seq in range(2):
+        stage.take(frame("cam0", seq, value=90))
+        stage.take(frame("cam1", seq, value=90))
+    version, jpeg, meta = hub.image("camera/cam1")
+    assert meta["note"] == "no tracker output" and meta["blobs"] == 0 and meta["seq"] == 1
+    picture = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+    assert picture.shape == (48, 64, 3)
+    missing = stage.status_doc()["missing"]
+    assert "camera cam0: no blobs (is the blob tracker running?)" in missing
+    assert not any("no image" in m for m in missing)
+    stage.close()
