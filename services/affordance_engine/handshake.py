@@ -12,7 +12,8 @@ State machine (metres, m/s, seconds):
   ``1.5 engage_m`` or is lost for ``lost_s`` -> ``retreat`` (no handshake).
 - ``shake``: the hands are clasped: the robot's hand is at the partner's hand every tick, the
   partner's posture is ``handshake``; vertical reversals of more than ``shake_m`` are counted as
-  shakes.  When the partner's hand is ``release_m`` from where the shake began, or lost for
+  shakes.  While the partner's hand is unseen (up to ``lost_s``) the avatar's hand is held in the
+  robot's (a constrained target).  When the partner's hand is ``release_m`` from where the shake began, or lost for
   ``lost_s`` -> ``retreat`` (``handshake_end`` with the shakes counted).
 - ``retreat``: back to ``rest`` at ``retreat_speed``; it offers again only after the partner's hand
   has left ``engage_m`` of the offer place.
@@ -110,6 +111,8 @@ class HandshakeAgent(Affordance):
             if pos is None:
                 if self.lost_hand(tick, self.partner):
                     self._retreat(tick, "hand_lost")
+                else:                  # clasped: the avatar's unseen hand stays in the robot's
+                    tick.constrain(self.partner, self.hand, "handshake")
             elif np.linalg.norm(pos - self.shake_from) > p["release_m"]:
                 self._retreat(tick, "hand_left")
             else:

@@ -131,3 +131,17 @@ def test_the_disk_follows_the_panel_from_its_start_offset_and_holds_when_it_is_l
     d.hold(1.0)
     assert disk.values["angle_deg"] == pytest.approx(400.0) and disk.state == "idle"
     assert [t for t, _ in d.types()] == ["turntable_engage", "turntable_release"]
+
+
+def test_an_unseen_hand_stays_clasped_in_the_robots_while_shaking():
+    d = Driver(engine("handshake"))
+    d.move("right_hand", [-0.12, -0.58, 0.98], 1.5)
+    d.hold(0.5)
+    robot = d.eng.state.objects["robot"]
+    assert robot.state == "shake"
+    step = d.hold(0.5, lost=("right_hand",))
+    agent = d.eng.state.affordance("robot", "handshake_agent")
+    assert step.targets["points"]["right_hand"]["constrained"]
+    np.testing.assert_allclose(step.targets["points"]["right_hand"]["position"], agent.hand)
+    d.hold(1.0, lost=("right_hand",))
+    assert robot.state == "retreat" and d.events[-1]["detail"]["reason"] == "hand_lost"
