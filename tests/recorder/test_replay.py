@@ -11,13 +11,15 @@ from kagami.recorder.replay import Plan, downstream, play, plan
 from kagami.runtime.config import Graph
 from kagami.runtime.errors import ConfigError
 from kagami.runtime.messages import Message, decode, encode
+from kagami.runtime.paths import config_dir
 from kagami.runtime.testing import FakeNode
 
 T0 = 1_700_000_000_000_000_000
 
 
 def _recording(tmp_path) -> Recording:
-    rec = Recorder(Options(output=str(tmp_path / "r.mcap")), ["frames", "effectors", "skeleton", "truth"])
+    rec = Recorder(Options(output=str(tmp_path / "r.mcap")), ["frames", "effectors", "skeleton", "truth"],
+                   cameras_path=config_dir() / "cameras" / "studio.yaml")
     for seq in range(6):
         for cam in ("cam0", "cam1"):
             image = np.full((8, 8, 3), seq, np.uint8)
@@ -58,3 +60,19 @@ def test_the_plan_binds_where_the_publisher_would_and_follows_downstream(tmp_pat
         plan(graph, recording, ["frames"], ["cam0", "cam1"], running=["capture", "blob-tracker"])
     with pytest.raises(Exception, match="no topic 'effectors'"):
         plan(graph, recording, ["effectors"], ["cam0", "cam1"], running=[])
+
+
+def test_mcap_source_gives_the_recorded_ticks(tmp_path):
+    from kagami.capture.mcap_source import McapSource
+    from kagami.capture.sources import open_source
+
+    _recording(tmp_path)
+    source = open_source(f"mcap:{tmp_path / 'r.mcap'}", {"loop": True})
+    assert isinstance(source, McapSource) and source.rig.names == ["cam0", "cam1"] and not source.live
+    ticks = [source.read() for _ in range(9)]
+    assert [t.index for t in ticks] == [0, 1, 2, 3, 4, 5, 6, 7, 8]  # looping: seqs keep increasing
+    assert [t.frame_index for t in ticks] == [0, 1, 2, 3, 4, 5, 0, 1, 2]
+    assert ticks[4].stamp_ns == T0 + 4 * 10_000_000 and set(ticks[4].images) == {"cam0", "cam1"}
+    assert int(ticks[7].images["cam1"][0, 0, 0]) == 1  # the recorded pixels of seq 1
+    once = open_source(f"mcap:{tmp_path / 'r.mcap'}", {})
+    assert sum(1 for _ in iter(once.read, None)) == 6
