@@ -23,6 +23,7 @@ from .core import RoomRenderer
 from .hub import LiveHub
 from .options import Options
 from .overlay import CameraOverlay, encode_jpeg
+from .selector_view import selector_summary
 from .viewpoint import viewpoint
 
 log = logging.getLogger(__name__)
@@ -55,6 +56,7 @@ class LiveView:
         self.seen: dict[str, float] = {}            # family or "<family>/<camera>" -> monotonic time
         self.seqs = {"skeleton": -1, "scene": -1}
         self.events: collections.deque = collections.deque(maxlen=30)
+        self.selector: dict | None = None           # the scene selector's state (selector_view)
         self.heartbeats: dict[str, tuple[dict, float]] = {}
         self.expected, self.absent = list(expected), list(absent)
         self.rendered_seq = -1
@@ -79,6 +81,7 @@ class LiveView:
         elif family == "scene":
             problems = self.room.set_scene(body)
             self.seqs["scene"] = msg.seq
+            self.selector = selector_summary(body)
             for p in problems:
                 self.count("bad_parts")
                 self.report("malformed", f"scene seq {msg.seq}: {p}")
@@ -220,7 +223,7 @@ class LiveView:
                 missing.append(what)
         if self.render_error:
             missing.append(f"renderer: {self.render_error}")
-        return {"services": rows, "events": list(self.events), "missing": missing}
+        return {"services": rows, "events": list(self.events), "missing": missing, "selector": self.selector}
 
     def close(self) -> None:
         if self.video is not None:

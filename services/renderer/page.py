@@ -1,7 +1,8 @@
 """The live view's page: one self-contained HTML document (CSS and JS inline, no asset from the
 internet).  It opens ``/ws``, shows the room and every camera (pictures pushed as JPEG, each
 acknowledged so the server sends the next), the services' status, the latest events and what is
-missing, reconnects by itself when the renderer restarts, and reports its receive latency.
+missing, the scene selector's state with a bar filling as a switch comes, reconnects by itself when
+the renderer restarts, and reports its receive latency.
 ``window.kagami`` exposes what it shows (counts, names, a hash of the room picture) for tests.
 """
 
@@ -22,6 +23,8 @@ PAGE = r"""<!doctype html>
  td:first-child,th:first-child{text-align:left} tr:nth-child(even){background:#2c323b}
  .state-running{color:#7fd67f} .state-down,.state-failed,.state-stalled{color:#ff7b6b}
  #events{max-height:180px;overflow:auto;margin:0;padding-left:18px;font-size:12px}
+ #selector{margin-top:4px;font-size:13px} #selector .bar{height:6px;background:#3a414c;border-radius:3px;margin-top:3px}
+ #selector .bar div{height:100%;width:0;background:#ffe85a;border-radius:3px}
  .err{color:#ff9b8b;font-size:11px;text-align:left;max-width:260px;overflow:hidden;text-overflow:ellipsis;white-space:nowrap}
 </style></head>
 <body>
@@ -29,7 +32,7 @@ PAGE = r"""<!doctype html>
  <span id="lat"></span><span id="fps"></span></header>
 <main>
  <section class="panel"><h2>Room</h2><img id="room" alt="the rendered room (waiting for the renderer)">
-  <div id="roomcap"></div></section>
+  <div id="roomcap"></div><div id="selector"><span></span><div class="bar"><div></div></div></div></section>
  <section class="panel"><h2>Cameras</h2><div id="cams"></div></section>
  <section class="panel"><h2>Services</h2><table id="services"><thead><tr><th>service</th><th>state</th>
   <th>in Hz</th><th>out Hz</th><th>proc ms</th><th>lat ms</th><th>drops</th><th>bad</th><th>restarts</th>
@@ -40,7 +43,7 @@ PAGE = r"""<!doctype html>
 <script>
 "use strict";
 const K = window.kagami = {connected:false, room:{frames:0, seq:-1}, cameras:{}, services:[], missing:[],
-  events:[], latency:{}};
+  events:[], latency:{}, selector:null};
 let ws = null, pending = null, lat = {}, lastFps = performance.now(), roomCount = 0;
 const $ = id => document.getElementById(id);
 function nowMs(){ return performance.timeOrigin + performance.now(); }
@@ -89,6 +92,11 @@ function showStatus(s){
     esc(r.last_error) + '">' + esc(r.last_error) + "</td></tr>").join("");
   $("missing").innerHTML = s.missing.map(m => "<li>" + esc(m) + "</li>").join("");
   $("events").innerHTML = s.events.slice().reverse().map(e => "<li>" + esc(e) + "</li>").join("");
+  K.selector = s.selector || null;   // the scene selector: state, progress 0..1 (selector_view.py)
+  const sel = K.selector, fill = sel ? (sel.state === "summoning" ? sel.summon_progress :
+    (sel.state === "pressing" ? sel.progress : 0)) : 0;
+  $("selector").querySelector("span").textContent = sel ? sel.text : "";
+  $("selector").querySelector(".bar div").style.width = (100 * fill).toFixed(0) + "%";
   const r = (s.latency || {}).room;
   $("lat").textContent = r ? "capture → browser p50 " + r.p50_ms.toFixed(0) + " ms" : "";
 }
