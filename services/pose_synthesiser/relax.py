@@ -15,7 +15,7 @@ Every link ``(i, j)`` of rest length ``r_ij`` is a stiff spring.  One sweep:
 4. pinned joints (the measured ones) keep their measurement: their inverse mass is zero.
 
 Sweeps repeat until the pose has settled (the largest joint motion of a sweep is under
-``settle_m``) or a cap (iterations or time).  A final projection without gravity then sets every
+``settle_m``) or a cap (iterations or CPU time).  A final projection without gravity then sets every
 link to its length (the torso placed rigidly, each elbow onto the nearest point of the circle its
 two links allow), so no link is ever off by more than ``tolerance_m``.
 
@@ -58,6 +58,8 @@ class RelaxParams:
         or straight inward across the body is turned back to the edge of the natural side.
     soft_pull: fraction per sweep by which a soft (unreachable) target pulls its joint.
     settle_m: the loop stops once no joint moved more than this in a sweep.
+    time_cap_s: the loop also stops after this much CPU time of the solving thread (seconds; CPU,
+        not wall time, so a machine busy with other work does not cut solves short).
     final_projection: set every length exactly at the end (off only to test the loop alone).
     swivel_model: (11, 2) coefficients of the swivel-angle model (:mod:`.swivel`), or None (the
         paper: the elbow goes where gravity and the links put it).  With a model, an elbow whose
@@ -350,7 +352,7 @@ class Relaxer:
         A pinned hand out of its arm's reach is moved to the nearest point it reaches.
         """
         p = self.p
-        t_end = time.perf_counter() + p.time_cap_s
+        t_end = time.thread_time() + p.time_cap_s         # CPU time: waiting for a core does not count
         fwd = (0.0, -1.0, 0.0) if forward_ref is None else tuple(float(v) for v in forward_ref)
         Q = init.tolist()
         if self._pel not in pins and self._head not in pins:     # nothing holds the body up
@@ -399,7 +401,7 @@ class Relaxer:
             if np.abs(P - prev).max() < p.settle_m:
                 settled = True
                 break
-            if (it & 7) == 0 and time.perf_counter() > t_end:
+            if (it & 7) == 0 and time.thread_time() > t_end:
                 break
         if p.final_projection:
             P = self.project(P, pinned, fwd)

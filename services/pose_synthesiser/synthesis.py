@@ -50,7 +50,7 @@ class Options:
     hold_s: float = 0.5                # how long a lost hand holds its place before it hangs, s
     gravity_step: float = 0.01         # Δg, m per sweep
     stiffness: float = 1.0             # K·Δf, fraction of a link's error corrected per sweep, (0, 1]
-    time_cap_s: float = 0.02           # the solve never takes longer than this, s
+    time_cap_s: float = 0.02           # the solve stops after this much CPU time, s
     reach_tol_m: float = 0.01          # a hand within this of its target has reached it, m
     elbow_out: float = 0.2             # an elbow's weight leans this much outward ... (0, 0: plain gravity)
     elbow_back: float = 0.15           # ... and back: a relaxed arm hangs slightly abducted
