@@ -21,12 +21,13 @@ WORKDIR /opt/kagami
 
 # Dependencies first (a layer that survives code changes). pyrender 0.1.45 pins PyOpenGL 3.1.0,
 # which lacks OSMesaCreateContextAttribs: PyOpenGL is upgraded after it, as scripts/setup.sh does.
-COPY pyproject.toml README.md ./
+COPY pyproject.toml ./
 RUN python3 -c "import tomllib; print('\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['project']['dependencies']))" > /tmp/requirements.txt \
  && pip install --no-cache-dir --disable-pip-version-check "pyrender==0.1.45" \
  && pip install --no-cache-dir --disable-pip-version-check -r /tmp/requirements.txt \
  && pip install --no-cache-dir --disable-pip-version-check "PyOpenGL==3.1.10"
 
+COPY README.md ./
 COPY services services
 COPY launch launch
 COPY config config

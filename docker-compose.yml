@@ -47,13 +47,13 @@ services:
       - --service
       - capture
       - --wait
-      - '6'
+      - '10'
       - --cameras
       - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
-      interval: 10s
-      timeout: 9s
-      retries: 3
-      start_period: 60s
+      interval: 15s
+      timeout: 40s
+      retries: 4
+      start_period: 90s
   blob-tracker:
     image: kagami:latest
     build: .
@@ -93,13 +93,13 @@ services:
       - --service
       - blob-tracker
       - --wait
-      - '6'
+      - '10'
       - --cameras
       - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
-      interval: 10s
-      timeout: 9s
-      retries: 3
-      start_period: 60s
+      interval: 15s
+      timeout: 40s
+      retries: 4
+      start_period: 90s
   triangulator:
     image: kagami:latest
     build: .
@@ -138,13 +138,13 @@ services:
       - --service
       - triangulator
       - --wait
-      - '6'
+      - '10'
       - --cameras
       - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
-      interval: 10s
-      timeout: 9s
-      retries: 3
-      start_period: 60s
+      interval: 15s
+      timeout: 40s
+      retries: 4
+      start_period: 90s
   affordance-engine:
     image: kagami:latest
     build: .
@@ -185,13 +185,13 @@ services:
       - --service
       - affordance-engine
       - --wait
-      - '6'
+      - '10'
       - --cameras
       - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
-      interval: 10s
-      timeout: 9s
-      retries: 3
-      start_period: 60s
+      interval: 15s
+      timeout: 40s
+      retries: 4
+      start_period: 90s
   pose-synthesiser:
     image: kagami:latest
     build: .
@@ -230,13 +230,13 @@ services:
       - --service
       - pose-synthesiser
       - --wait
-      - '6'
+      - '10'
       - --cameras
       - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
-      interval: 10s
-      timeout: 9s
-      retries: 3
-      start_period: 60s
+      interval: 15s
+      timeout: 40s
+      retries: 4
+      start_period: 90s
   renderer:
     image: kagami:latest
     build: .
@@ -278,13 +278,13 @@ services:
       - --service
       - renderer
       - --wait
-      - '6'
+      - '10'
       - --cameras
       - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
-      interval: 10s
-      timeout: 9s
-      retries: 3
-      start_period: 60s
+      interval: 15s
+      timeout: 40s
+      retries: 4
+      start_period: 90s
   recorder:
     image: kagami:latest
     build: .
@@ -322,12 +322,12 @@ services:
       - --service
       - recorder
       - --wait
-      - '6'
+      - '10'
       - --cameras
       - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
-      interval: 10s
-      timeout: 9s
-      retries: 3
-      start_period: 60s
+      interval: 15s
+      timeout: 40s
+      retries: 4
+      start_period: 90s
     profiles:
     - record

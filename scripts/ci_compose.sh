@@ -8,7 +8,9 @@
 #      with this machine's CA certificates (an intercepting proxy) so pip works in the build.
 #   3. docker-compose config -q, kagami compose --check, build, up; then from the host
 #      `kagami tap skeleton` on the published ports must show skeletons whose traces passed
-#      through every stage container; every container must turn healthy; down -v (also on error).
+#      through every stage container; every container must turn healthy.
+#   4. The same with CurveZMQ on: a keyed tap gets skeletons, a keyless one nothing; down -v
+#      (also on any error).
 # Deadlines are generous (a shared 2-core machine); the whole stage takes ~3-6 minutes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -124,7 +126,7 @@ if missing:
 EOF
 rm -f "$tap_out"
 containers=$(dc ps -q)
-for _ in $(seq 60); do  # healthchecks: every container's own heartbeat says running
+for _ in $(seq 80); do  # healthchecks: every container's own heartbeat says running
   states=$(for c in $containers; do "$DOCKER" inspect --format '{{.Name}}={{.State.Health.Status}}' "$c"; done)
   echo "$states" | grep -qv '=healthy$' || break
   sleep 3
@@ -133,4 +135,18 @@ if echo "$states" | grep -qv '=healthy$'; then
   say "FAILED: not every container is healthy: $(echo $states)"; dc logs --tail 40 >&2; exit 1
 fi
 say "every container healthy: $(echo $states | sed 's#/##g')"
+
+# --- 4. The same stack with CurveZMQ on: the keyed tap gets skeletons, a keyless one nothing ----
+say "again with CurveZMQ: kagami keys, KAGAMI_CURVE=1"
+dc down -t 10 >/dev/null 2>&1
+KAGAMI_KEYS_DIR="$data/keys" "$PY" -m kagami.cli.main keys >/dev/null
+KAGAMI_CURVE=1 dc up -d --no-build "${stages[@]}"
+if ! KAGAMI_CURVE=1 KAGAMI_KEYS_DIR="$data/keys" timeout 200 "$PY" -m kagami.cli.main tap skeleton --count 5 \
+    --timeout 150 >/dev/null; then
+  say "FAILED: with CurveZMQ on, the keyed tap got no skeleton"; dc logs --tail 40 >&2; exit 1
+fi
+if KAGAMI_CURVE=0 timeout 60 "$PY" -m kagami.cli.main tap skeleton --count 1 --timeout 10 >/dev/null 2>&1; then
+  say "FAILED: with CurveZMQ on, a tap without a key received a skeleton"; exit 1
+fi
+say "CurveZMQ: the keyed tap got skeletons, a keyless one none in 10 s"
 say "passed in $(( $(date +%s) - t_start )) s"

@@ -107,9 +107,10 @@ def compose_document(graph: Graph, services: list[str], cameras: list[str], defa
                 "volumes": ["${KAGAMI_DATA:-./data}:" + DATA_DIR],
                 "ports": [f"127.0.0.1:{p}:{p}" for p in _ports(graph, inst)],
                 "healthcheck": {
-                    "test": ["CMD", "kagami", "status", "--service", inst.name, "--wait", "6",
+                    # generous: a busy host can take seconds just to start Python
+                    "test": ["CMD", "kagami", "status", "--service", inst.name, "--wait", "10",
                              "--cameras", f"${{KAGAMI_CAMERAS:-{default_cameras}}}"],
-                    "interval": "10s", "timeout": "9s", "retries": 3, "start_period": "60s"},
+                    "interval": "15s", "timeout": "40s", "retries": 4, "start_period": "90s"},
             }
             if inst.name != cname:
                 svc["hostname"] = cname
