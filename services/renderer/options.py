@@ -11,7 +11,7 @@ class Options:
     width: int = 640                        # rendered picture width (pixels)
     height: int = 480                       # rendered picture height (pixels)
     viewpoint: str = "free"                 # "free" (eye/target/focal below) or a camera name of the rig
-    eye: list = dataclasses.field(default_factory=lambda: [1.05, -2.2, 1.65])   # free viewpoint: where (m)
+    eye: list = dataclasses.field(default_factory=lambda: [-1.3, -2.0, 1.9])   # free viewpoint: where (m)
     target: list = dataclasses.field(default_factory=lambda: [0.0, -0.25, 0.95])  # ... looking at (m)
     focal: float = 1.0                      # free viewpoint focal length, as a fraction of the width
     room: bool = True                       # draw the static room (floor, back wall, chair)

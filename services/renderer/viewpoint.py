@@ -33,7 +33,7 @@ def gl_camera(pr, camera: Camera, znear: float = 0.05, zfar: float = 30.0):
                                znear=znear, zfar=zfar)
 
 
-def viewpoint(width: int, height: int, eye=(1.05, -2.2, 1.65), target=(0.0, -0.25, 0.95),
+def viewpoint(width: int, height: int, eye=(-1.3, -2.0, 1.9), target=(0.0, -0.25, 0.95),
               focal: float = 1.0, rig=None, name: str | None = None) -> Camera:
     """The renderer's camera.
 
