@@ -89,3 +89,15 @@ def test_kagami_up_refuses_a_bad_scene_file_before_anything_starts(tmp_path):
                            timeout=60)
     assert code != 0 and "started" not in out
     assert f"{bad}: bad scene file: object 'door', field affordances.hinged.range_deg" in out, out
+
+
+def test_with_the_seq_clock_dwell_times_are_the_scripts_whatever_the_pace():
+    msgs = [_effectors(i) for i in range(20)]
+    for m in msgs:                                   # a replay at --rate max: stamps 1 ms apart
+        m.stamp_ns = 10 ** 18 + m.seq * 1_000_000
+    node = FakeNode(inputs=list(msgs))
+    service.run(node, ServiceContext.for_test(options={"scene": "tea", "clock": "seq"}, defaults=service.OPTIONS))
+    assert [e.seq for e in node.on("events")] == [8]
+    node = FakeNode(inputs=list(msgs))
+    service.run(node, ServiceContext.for_test(options={"scene": "tea"}, defaults=service.OPTIONS))
+    assert node.on("events") == []                   # by the stamps only 19 ms passed: no dwell yet
