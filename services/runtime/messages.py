@@ -62,9 +62,6 @@ class Message:
         return self.topic.split("/", 1)[0]
 
 
-# --- encoding -------------------------------------------------------------------------------
-def _pack_arrays(value: Any, buffers: list) -> Any:
-    if isinstance(value, np.ndarray):
 @dataclasses.dataclass(frozen=True)
 class EncodedImage:
     """An image already compressed, sent as an array with ``encoding: jpeg``: the receiver's
@@ -75,12 +72,15 @@ class EncodedImage:
     shape: tuple
 
 
-        if value.dtype.kind not in _ALLOWED_KINDS:
-            raise MessageError(f"cannot send an array of dtype {value.dtype}: numbers and bools only")
+# --- encoding -------------------------------------------------------------------------------
+def _pack_arrays(value: Any, buffers: list) -> Any:
     if isinstance(value, EncodedImage):
         buffers.append(value.data)
         return {ARRAY_KEY: len(buffers) - 1, "dtype": "|u1", "shape": [int(n) for n in value.shape],
                 "encoding": "jpeg"}
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind not in _ALLOWED_KINDS:
+            raise MessageError(f"cannot send an array of dtype {value.dtype}: numbers and bools only")
         arr = value if value.flags.c_contiguous else np.ascontiguousarray(value)
         buffers.append(arr)
         return {ARRAY_KEY: len(buffers) - 1, "dtype": arr.dtype.str, "shape": list(arr.shape),
