@@ -63,7 +63,7 @@ def main(argv: list[str]) -> int:
     beats: dict[str, dict] = {}
     try:
         deadline = time.monotonic() + 90
-        while time.monotonic() < deadline and beats.get("recorder", {}).get("gauges", {}).get("recorded", 0) == 0:
+        while time.monotonic() < deadline and beats.get("recorder", {}).get("counters", {}).get("recorded", 0) == 0:
             for b in watch.poll():
                 beats[b.body["instance"]] = b.body
             if up.poll() is not None:
