@@ -4,8 +4,10 @@ Hidden until summoned: both hands held above the face (``summon.above_face_m``) 
 ``summon.hold_s`` opens a shelf of buttons, one per scene of ``config/selector.yaml``, in front of the
 chest (placed relative to the face where it was at the summon).  A hand kept still on a button
 (within ``press.radius_m`` of its centre, RMS spread under ``press.still_m``) for ``press.dwell_s``
-chooses that scene.  The shelf closes by itself after ``open_s`` without a press; it can be summoned
-again only once a hand has come down (no re-opening while the hands stay up).
+chooses that scene.  A hand or the face lost for up to ``GAP_S`` breaks neither the hold nor the
+dwell (the tracker loses a hand for a frame or two now and then).  The shelf closes by itself after
+``open_s`` without a press; it can be summoned again only once a hand has come down (no re-opening
+while the hands stay up).
 
 Drawn as the ``scene`` message's object ``selector`` (kind ``selector``): while hidden it has no
 parts; while summoning a disc above the head grows with ``values.summon_progress`` (0..1); while
@@ -35,6 +37,8 @@ GESTURE = "both_hands_up+dwell"          # what the scene_switch event names as 
 GREY = [0.55, 0.55, 0.58, 0.45]
 DEFAULT_COLOUR = [0.85, 0.75, 0.30, 1.0]
 RING_COLOUR = [1.0, 0.95, 0.35, 1.0]
+GAP_S = 0.3                              # a hand (or the face) unseen this long does not break the
+                                         #   summon's hold or a press's dwell, seconds
 FACING = quat_from_matrix(rot_axis(np.array([1.0, 0.0, 0.0]), np.pi / 2))  # a disc's axis along -Y
 
 
@@ -138,6 +142,7 @@ class Selector:
         self.summon_progress = 0.0
         self.gesture_start_s = 0.0              # when the hands went up for the open shelf (s)
         self.now = 0.0
+        self.last_up_s = -1e9                   # the last tick both hands were seen up (s)
 
     # --- stepping --------------------------------------------------------------------------------
     def step(self, t_s: float, hands: dict, face: np.ndarray | None, current: str) -> tuple[list, Choice | None]:
@@ -149,6 +154,11 @@ class Selector:
         events: list = []
         up = face is not None and all(
             hands.get(h) is not None and hands[h][2] >= face[2] + self.spec.above_face_m for h in HANDS)
+        unseen = face is None or any(hands.get(h) is None for h in HANDS)
+        if up:
+            self.last_up_s = t_s
+        elif unseen and self.up_since is not None and t_s - self.last_up_s <= GAP_S:
+            up = True                           # a hand lost for a moment does not break the hold
         if not up and self.state == "hidden" and all(hands.get(h) is not None for h in HANDS):
             self.armed = True                   # a hand came down after the shelf closed
         if self.state in ("hidden", "summoning"):
@@ -187,6 +197,8 @@ class Selector:
         for h in HANDS:
             p = hands.get(h)
             near = None
+            if p is None and h in self.on_button and self.history[h].lost_for(t_s) <= GAP_S:
+                continue                        # lost for a moment: the dwell goes on
             if p is not None:
                 d = {s: float(np.linalg.norm(p - c)) for s, c in buttons.items() if s != current}
                 s = min(d, key=d.get) if d else None

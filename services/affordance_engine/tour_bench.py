@@ -47,7 +47,7 @@ def run_tour(tour: str = "tour", offset: int = 1700, timeout_s: float = 600.0, f
             time.sleep(1.5)            # the tap connects first, so it misses nothing
             up = KagamiProcess("up", "--pipeline", str(pipeline), "--scenario", tour, "--rate", "max",
                                "--set", "capture.loop=false", "--set", "renderer.web=false", "--no-table",
-                               "--duration", str(int(timeout_s)), *extra)
+                               "--duration", str(int(timeout_s)), "--log-dir", str(folder / "logs"), *extra)
             code, text = up.wait(timeout_s + 30)
             if code != 0 or "capture reached the end of its source" not in text:
                 raise RuntimeError(f"kagami up --scenario {tour} did not finish its script (exit {code}):\n"

@@ -63,6 +63,21 @@ def test_both_hands_up_for_the_hold_opens_the_shelf_not_before_and_not_with_one_
     assert greyed[3] < 1.0                                # the scene we are in is not offered
 
 
+def test_a_hand_lost_for_a_frame_or_two_does_not_break_the_hold_but_a_longer_loss_does():
+    d = _switcher()
+    _raise_both(d, 0.4)
+    d.hold(0.1, lost=("left_hand",))                      # 3 ticks unseen: the hold goes on
+    d.hold(SPEC.hold_s - 0.4)
+    assert _types(d).count("selector_open") == 1
+    d = _switcher()
+    _raise_both(d, 0.4)
+    d.hold(0.5, lost=("left_hand",))                      # half a second unseen: start again
+    d.hold(SPEC.hold_s - 0.3)
+    assert "selector_open" not in _types(d)
+    d.hold(0.4)
+    assert _types(d).count("selector_open") == 1
+
+
 def test_a_still_hand_on_a_button_switches_with_the_ring_filling_a_passing_hand_does_not():
     d = _switcher()
     _raise_both(d, SPEC.hold_s + 0.1)
