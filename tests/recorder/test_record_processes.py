@@ -101,3 +101,13 @@ def test_bad_arguments_are_named(pipeline, tmp_path):
                  ("export", str(junk), "--format", "csv", "-o", str(tmp_path / "x.csv"))):
         code, out = run_kagami(*verb, timeout=30)
         assert code == 2 and "is not an MCAP file" in out, out
+
+
+def test_bench_record_counts_every_topic(pipeline, tmp_path):
+    code, out = run_kagami("bench", "record", "--duration", "3", "--pipeline", str(pipeline),
+                           "--without", "renderer,affordance-engine", "-o", str(tmp_path / "b.mcap"), timeout=150)
+    assert code == 0, out
+    rows = {line.split()[0]: line.split()[1:] for line in out.splitlines() if line.startswith(("frames/", "skeleton"))}
+    assert set(rows) == {"frames/cam0", "frames/cam1", "skeleton"}
+    assert all(int(pub) == int(rec) > 0 and int(lost) == 0 for pub, rec, lost in rows.values()), out
+    assert "lost: 0 of" in out and "recorder" in out.split("CPU over", 1)[1]
