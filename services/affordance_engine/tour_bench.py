@@ -13,6 +13,11 @@ with its latency, split in two —
 
 and each scene's own events between the switches.  The baseline beside it: the same pipeline's
 capture-to-view latency of every other tick (what any change of the scene costs anyway).
+
+``--replay FILE.jsonl ...`` instead replays tapped ``effectors`` (``kagami tap effectors --json``, or
+the files ``kagami bench affordance`` leaves in ``/tmp/kagami-<scene>-*/``) through the selector in
+the scene the file is named after and prints how often it opened and switched (the goal: never) and
+how close the lower hand came to the summon height.
 """
 from __future__ import annotations
 
@@ -95,13 +100,49 @@ def analyse(rows: list[dict], fps: float = 30.0) -> dict:
             "capture_to_view_ms_p95": round(float(np.percentile(base, 95)), 1) if base else None}
 
 
+def replay_effectors(path: Path, scene: str | None = None) -> dict:
+    """Tapped effectors through a SceneSwitcher in ``scene`` (default: the file's stem): opens,
+    switches, and the closest the lower hand came to the summon height (metres, negative: short)."""
+    from .scene_file import load_scene_file
+    from .selector import load_selector
+    from .switching import SceneSwitcher
+
+    path = Path(path)
+    spec = load_selector()
+    scene = scene or path.stem
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.startswith("{")]
+    effectors = sorted((r for r in rows if r["topic"] == "effectors"), key=lambda r: r["seq"])
+    switcher = SceneSwitcher(load_scene_file(scene), spec)
+    opens = switches = 0
+    closest = -np.inf
+    for r in effectors:
+        step = switcher.step(r["body"], r["seq"] / 30.0, r["seq"])
+        opens += sum(e["type"] == "selector_open" for e in step.events)
+        switches += sum(e["type"] == "scene_switch" for e in step.events)
+        pts = r["body"].get("points") or {}
+        if all(pts.get(k) for k in ("face", "left_hand", "right_hand")):
+            lower = min(pts["left_hand"]["position"][2], pts["right_hand"]["position"][2])
+            closest = max(closest, lower - pts["face"]["position"][2] - spec.above_face_m)
+    return {"scene": scene, "ticks": len(effectors), "opens": opens, "switches": switches,
+            "closest_m": round(float(closest), 3)}
+
+
 def main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="kagami bench tour", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--tour", default="tour", help="a tour of config/selector.yaml")
     p.add_argument("--port-offset", type=int, default=1700, help="move the private graph's ports by this")
     p.add_argument("--json", action="store_true", help="print the figures as one JSON object")
+    p.add_argument("--replay", nargs="+", metavar="FILE.jsonl", help="tapped effectors through the selector "
+                   "instead (the scene is the file's name)")
     args = p.parse_args(argv)
+    if args.replay:
+        for path in args.replay:
+            r = replay_effectors(Path(path))
+            print(json.dumps(r) if args.json else f"{r['scene']}: {r['ticks']} ticks, selector opened {r['opens']} "
+                  f"times, switched {r['switches']} times; the lower hand came {-100 * r['closest_m']:.1f} cm short "
+                  "of the summon height at the closest")
+        return 0
     t0 = time.perf_counter()
     fig = analyse(run_tour(args.tour, args.port_offset))
     fig["wall_s"] = round(time.perf_counter() - t0, 1)
