@@ -38,6 +38,7 @@ def _own_status_port(pipeline, n: int) -> str:
     return str(path)
 
 
+@pytest.mark.timeout(300)
 def test_stop_kill_and_full_disk(kagami, pipeline, tmp_path):
     p = str(pipeline)
     kagami("up", "--pipeline", p, "--only", "capture", "--no-table", "--duration", "90", "--scenario", "tea")

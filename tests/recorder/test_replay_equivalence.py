@@ -64,6 +64,7 @@ def _joints(body: dict) -> np.ndarray:
     return np.array([body["joints"][n] for n in sorted(body["joints"])])
 
 
+@pytest.mark.timeout(420)  # three pipeline runs; a loaded machine slows them
 def test_replayed_frames_give_the_recorded_skeleton(kagami, pipeline, tmp_path):
     first, again, tail = tmp_path / "first.mcap", tmp_path / "again.mcap", tmp_path / "tail.mcap"
     code, out = run_kagami("up", "--pipeline", str(pipeline), "--only", f"capture,{STAGES}", "--record", str(first),
@@ -107,6 +108,7 @@ def test_replayed_frames_give_the_recorded_skeleton(kagami, pipeline, tmp_path):
             assert np.allclose(got[n], [x, z, -y], atol=1e-4), (frame, n)  # Y up, metres from cm
 
 
+@pytest.mark.timeout(300)
 def test_mcap_source_runs_the_pipeline_on_recorded_frames(kagami, pipeline, tmp_path):
     first, again = tmp_path / "first.mcap", tmp_path / "again.mcap"
     code, out = run_kagami("up", "--pipeline", str(pipeline), "--only", "capture", "--record", str(first),
