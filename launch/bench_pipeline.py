@@ -121,6 +121,7 @@ class Collector:
                         self.skeletons.append((time.monotonic(), msg.seq, msg.stamp_ns, msg.trace))
                     else:
                         self.beats[msg.body["instance"]] = msg.body
+            self._subs[1].check_links()   # reads its link events too (libzmq stalls on a full queue)
             if not got:
                 self._subs[0].wait(0.005)
 

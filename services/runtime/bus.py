@@ -154,13 +154,7 @@ class Subscriber:
         if self._monitor is None:
             return []
         now = time.monotonic()
-        while self._monitor.poll(0):
-            event = recv_monitor_message(self._monitor)
-            endpoint = event["endpoint"].decode("utf-8", "replace")
-            if event["event"] == zmq.EVENT_DISCONNECTED:
-                self._lost[endpoint] = now
-            else:  # connecting again (or connected): libzmq is handling it
-                self._lost.pop(endpoint, None)
+        self._read_monitor()
         out = []
         for endpoint, since in list(self._lost.items()):
             if now - since < RECONNECT_CHECK_S:
@@ -176,8 +170,22 @@ class Subscriber:
             out.append(endpoint)
         return out
 
+    def _read_monitor(self) -> None:
+        """Take the queued link events.  They must be read: libzmq blocks its I/O thread (and
+        ``disable_monitor`` the caller, GIL held) once 1000 are queued, and an endpoint nobody binds
+        yet gives about ten CONNECT_RETRIED a second."""
+        now = time.monotonic()
+        while self._monitor is not None and self._monitor.poll(0):
+            event = recv_monitor_message(self._monitor)
+            endpoint = event["endpoint"].decode("utf-8", "replace")
+            if event["event"] == zmq.EVENT_DISCONNECTED:
+                self._lost[endpoint] = now
+            else:  # connecting again (or connected): libzmq is handling it
+                self._lost.pop(endpoint, None)
+
     def wait(self, timeout_s: float) -> bool:
         """True when a message is ready within ``timeout_s`` seconds."""
+        self._read_monitor()
         return bool(self._poller.poll(max(0, int(timeout_s * 1000))))
 
     def recv_frames_nowait(self):
@@ -190,6 +198,7 @@ class Subscriber:
     def close(self) -> None:
         if self._monitor is not None:
             try:
+                self._read_monitor()   # a full event queue would block disable_monitor for ever
                 self.socket.disable_monitor()
             except zmq.ZMQError:
                 pass

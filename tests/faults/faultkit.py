@@ -78,6 +78,7 @@ class BusWatch:
                     while (frames := sub.recv_frames_nowait()) is not None:
                         got = True
                         self._take(frames)
+                status.check_links()   # reads its link events too (libzmq stalls on a full queue)
                 if not got:
                     data.wait(0.01)
         finally:
