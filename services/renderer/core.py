@@ -48,11 +48,12 @@ class RoomRenderer:
         platform: ``osmesa`` | ``egl`` (None: ``$PYOPENGL_PLATFORM`` or osmesa).
         shading: ``lambert`` (:mod:`kagami.renderer.shading`: diffuse only, cheaper per pixel) or
             ``pbr`` (pyrender's own shader).
+        threads: Mesa llvmpipe's rasteriser threads (see :func:`kagami.renderer.gl.pyrender_module`).
     """
 
     def __init__(self, camera: Camera, model: Skeleton, room: bool = True, platform: str | None = None,
-                 shading: str = "lambert"):
-        self.pr = pr = pyrender_module(platform)
+                 shading: str = "lambert", threads: int | None = None):
+        self.pr = pr = pyrender_module(platform, threads)
         self.camera = camera
         self.scene = pr.Scene(bg_color=BACKGROUND, ambient_light=(0.35, 0.35, 0.38))
         self.pool = MeshPool(pr, self.scene)

@@ -25,17 +25,22 @@ log = logging.getLogger(__name__)
 _PYRENDER = None
 
 
-def pyrender_module(platform: str | None = None):
+def pyrender_module(platform: str | None = None, threads: int | None = None):
     """The ``pyrender`` module, imported once with the offscreen fixes applied.
 
     Args:
         platform: ``osmesa`` or ``egl`` (None: ``$PYOPENGL_PLATFORM``, else osmesa).
+        threads: llvmpipe's rasteriser threads (``LP_NUM_THREADS``; 0: draw in the calling thread,
+            which waits for no other thread when the machine is busy; None: Mesa's default, one per
+            core).  Only the first call decides.
     Raises:
         ConfigError when the GL libraries are missing (with the packages to install).
     """
     global _PYRENDER
     if _PYRENDER is not None:
         return _PYRENDER
+    if threads is not None:
+        os.environ.setdefault("LP_NUM_THREADS", str(int(threads)))
     chosen = os.environ.setdefault("PYOPENGL_PLATFORM", platform or "osmesa")
     loaded = sys.modules.get("OpenGL.platform")
     if loaded is not None and chosen == "osmesa" and not hasattr(getattr(loaded, "PLATFORM", None), "OSMesa"):

@@ -48,7 +48,8 @@ class LiveView:
         self.cameras = list(rig.names) if rig is not None else []
         cam = viewpoint(opts.width, opts.height, opts.eye, opts.target, opts.focal, rig,
                         None if opts.viewpoint == "free" else opts.viewpoint)
-        self.room = RoomRenderer(cam, model, room=opts.room, platform=opts.platform, shading=opts.shading)
+        self.room = RoomRenderer(cam, model, room=opts.room, platform=opts.platform, shading=opts.shading,
+                                 threads=opts.gl_threads)
         self.overlays = {c: CameraOverlay() for c in self.cameras}
         self.frames: dict[str, collections.OrderedDict] = {c: collections.OrderedDict() for c in self.cameras}
         self.blobs: dict[str, Message | None] = {c: None for c in self.cameras}

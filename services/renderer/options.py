@@ -16,6 +16,8 @@ class Options:
     focal: float = 1.0                      # free viewpoint focal length, as a fraction of the width
     room: bool = True                       # draw the static room (floor, back wall, chair)
     platform: str | None = None             # OpenGL offscreen platform: osmesa | egl (None: osmesa)
+    gl_threads: int | None = 0              # llvmpipe rasteriser threads (0: in the renderer's own thread,
+                                            #   best beside the busy pipeline; None: one per core)
     shading: str = "lambert"                # lambert (diffuse, cheaper per pixel) | pbr (pyrender's own)
     jpeg_quality: int = 80                  # JPEG quality of `view` and the live view's pictures (1..100)
     web: bool = True                        # serve the live view

@@ -25,7 +25,7 @@ PAGE = r"""<!doctype html>
  #events{max-height:180px;overflow:auto;margin:0;padding-left:18px;font-size:12px}
  #selector{margin-top:4px;font-size:13px} #selector .bar{height:6px;background:#3a414c;border-radius:3px;margin-top:3px}
  #selector .bar div{height:100%;width:0;background:#ffe85a;border-radius:3px}
- .err{color:#ff9b8b;font-size:11px;text-align:left;max-width:260px;overflow:hidden;text-overflow:ellipsis;white-space:nowrap}
+ .err{color:#ff9b8b;font-size:11px;text-align:left;max-width:160px;overflow:hidden;text-overflow:ellipsis;white-space:nowrap}
 </style></head>
 <body>
 <header><h1>kagami live view</h1><span id="conn" class="bad">connecting…</span>
@@ -53,6 +53,8 @@ function cameraFigure(name){
     f = document.createElement("figure"); f.id = "cam-" + name;
     f.innerHTML = '<img alt="camera ' + name + '"><figcaption></figcaption>';
     $("cams").appendChild(f);
+    [...$("cams").children].sort((a, b) => a.id.localeCompare(b.id, undefined, {numeric: true}))
+      .forEach(c => $("cams").appendChild(c));   // cameras in name order, whichever came first
   }
   return f;
 }

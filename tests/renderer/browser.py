@@ -28,7 +28,7 @@ def free_port() -> int:
 class Browser:
     """A headless chromium showing ``url``; :meth:`evaluate` and :meth:`screenshot` talk to the page."""
 
-    def __init__(self, url: str, width: int = 1400, height: int = 1000):
+    def __init__(self, url: str, width: int = 1400, height: int = 1100):
         self.port = free_port()
         self.profile = tempfile.TemporaryDirectory(prefix="kagami-chromium-")
         self.proc = subprocess.Popen(
