@@ -296,6 +296,8 @@ services:
     - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer
     - --cameras
     - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
+    - --options
+    - '{"output": "${KAGAMI_RECORD:-/data/kagami.mcap}"}'
     environment:
       KAGAMI_BIND_HOST: 0.0.0.0
       KAGAMI_LOG: ${KAGAMI_LOG:-INFO}

@@ -96,6 +96,8 @@ def compose_document(graph: Graph, services: list[str], cameras: list[str], defa
             if name == "capture":
                 source = spec.options.get("source", "synthetic")
                 command += ["--options", json.dumps({"source": f"${{KAGAMI_SOURCE:-{source}}}"})]
+            if spec.observer and "output" in spec.options:  # the recorder writes into the data volume
+                command += ["--options", json.dumps({"output": f"${{KAGAMI_RECORD:-{DATA_DIR}/kagami.mcap}}"})]
             if name == "renderer":  # the live view listens on the container's network, published below
                 command += ["--options", json.dumps({"web_host": "0.0.0.0"})]
             svc: dict = {

@@ -57,6 +57,17 @@ def _count_plain_sub(endpoint: str, seconds: float, curve: KeyPair | None = None
     return n
 
 
+def _listening(ports: set[int]) -> dict[int, str]:
+    """Port -> the IPv4 address a socket of this machine listens on (from /proc/net/tcp)."""
+    out = {}
+    for line in Path("/proc/net/tcp").read_text().splitlines()[1:]:
+        local, state = line.split()[1], line.split()[3]
+        addr, port = local.split(":")
+        if state == "0A" and int(port, 16) in ports:  # 0A: LISTEN
+            out[int(port, 16)] = ".".join(str(int(addr[i:i + 2], 16)) for i in (6, 4, 2, 0))
+    return out
+
+
 @pytest.fixture
 def plain_bus():
     """This process's sockets: plain, 1 MB frames at most; restored afterwards."""
@@ -92,6 +103,9 @@ def test_with_curve_only_keyed_peers_get_messages(kagami, tmp_path):
     assert code == 0 and out.count("ticks seq=") > 50, out  # 50 Hz for 5 s, minus the start
     assert results["keyless"] == 0, "a subscriber without a key received messages"
     assert results["stranger"] == 0, "a key missing from public_keys/ received messages"
+    # nothing configured: every port the graph binds listens on 127.0.0.1 only
+    ports = {17600, 17610, 17690, 17691}
+    assert _listening(ports) == {p: "127.0.0.1" for p in ports}
     code, out = run_kagami("status", "--pipeline", str(pipeline), "--json", timeout=30)
     assert code == 0 and out.count('"state": "running"') == 2, out
     # without the keys a tool says what to do instead of hanging
