@@ -3,9 +3,9 @@
 One container per process of the graph (a per-camera service gets one per camera), all from the one
 image the ``Dockerfile`` builds.  Containers find each other by service name
 (``KAGAMI_HOST_<SERVICE>``), bind on every interface inside their network
-(``KAGAMI_BIND_HOST=0.0.0.0``; no start order: ZeroMQ reconnects) and publish their ports on the host's 127.0.0.1 only, so ``kagami
-tap``/``status`` on the host work unchanged and nothing is reachable from outside unless a user
-says so.  Healthchecks read each service's own heartbeat (``kagami status --service``).
+(``KAGAMI_BIND_HOST=0.0.0.0``; no start order: ZeroMQ reconnects) and publish their ports on the
+host's 127.0.0.1 only, so ``kagami tap``/``status`` on the host work unchanged and nothing is
+reachable from outside unless a user says so.  Healthchecks read each service's own heartbeat (``kagami status --service``).
 
     kagami compose             write docker-compose.yml (and docker-compose.cameras.yml)
     kagami compose --check     exit 1 when the committed files differ from what would be written
@@ -129,7 +129,8 @@ def cameras_override(graph: Graph, services: list[str], cameras: list[str]) -> d
         "devices": devices,
         "command": ["kagami", "run-service", "capture", "--running",
                     ",".join(n for n in services if not graph.service(n).observer),
-                    "--cameras", "${KAGAMI_CAMERAS:?name the calibration of the real cameras, e.g. /data/my_cameras.yaml}",
+                    "--cameras",
+                    "${KAGAMI_CAMERAS:?name the calibration of the real cameras, e.g. /data/my_cameras.yaml}",
                     "--options", json.dumps({"source": "camera:" + ",".join(str(k) for k in range(len(devices)))})],
     }}}
 
@@ -164,7 +165,8 @@ def cmd_compose(args) -> int:
             if current != text:
                 stale.append(name)
                 sys.stdout.writelines(difflib.unified_diff(
-                    current.splitlines(True), text.splitlines(True), f"{name} (on disk)", f"{name} (from pipeline.yaml)"))
+                    current.splitlines(True), text.splitlines(True),
+                    f"{name} (on disk)", f"{name} (from pipeline.yaml)"))
         elif current != text:
             path.write_text(text)
             print(f"wrote {path}")

@@ -275,7 +275,8 @@ def add_parsers(sub) -> None:
     st.add_argument("--wait", type=float, default=2.5, help="listen this long for heartbeats (s)")
     st.add_argument("--watch", action="store_true", help="refresh until Ctrl-C")
     st.add_argument("--json", action="store_true")
-    st.add_argument("--service", metavar="INSTANCE", help="only this instance: exit 0 if it beats and runs (a healthcheck)")
+    st.add_argument("--service", metavar="INSTANCE",
+                    help="only this instance: exit 0 if it beats and runs (a healthcheck)")
     st.set_defaults(func=cmd_status)
     common(st)
 

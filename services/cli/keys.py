@@ -28,13 +28,15 @@ def cmd_keys(args) -> int:
     for name in names:
         role = "service" if name in graph.services else "client"
         print(f"{name:<20} {role:<8} {'new' if name in written else 'kept'}")
-    print(f"keys in {keys_dir}: {PUBLIC_DIR}/ (who may connect), {PRIVATE_DIR}/ (secret: only to the host that runs it)")
+    print(f"keys in {keys_dir}: {PUBLIC_DIR}/ (who may connect), "
+          f"{PRIVATE_DIR}/ (secret: only to the host that runs it)")
     return 0
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("keys", help="make CurveZMQ key pairs for every service and client",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--force", nargs="+", metavar="NAME", help="make new pairs for these names (the old ones stop working)")
+    p.add_argument("--force", nargs="+", metavar="NAME",
+                   help="make new pairs for these names (the old ones stop working)")
     p.add_argument("--pipeline", help="pipeline.yaml (default: config/pipeline.yaml)")
     p.set_defaults(func=cmd_keys)
