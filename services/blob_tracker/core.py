@@ -89,6 +89,10 @@ class CameraTracker:
         self.markers = MarkerDetector(o["marker_dictionary"], idle_every=int(o["marker_idle_every"]),
                                       full_every=int(o["marker_full_every"])) if o["markers"] else None
         self.keep: np.ndarray | None = None
+        self.face_confirmed: int | None = None   # frame a second view last agreed on the face track
+        self._prior_keep: np.ndarray | None = None   # reduced-res disc at a searched face prior
+        self._body_centre: np.ndarray | None = None   # (x, y) of the user's midline, metres
+        self.require_confirm = False             # final seeding waits for that (set with >= 2 views)
         self.frames = 0
         self.timing_ms = {"segment": 0.0, "track": 0.0, "update": 0.0, "markers": 0.0}
         self.last_seg = None
@@ -104,7 +108,10 @@ class CameraTracker:
         if self.auto and self.seeding == "none" and self.frames % 30 == 0:
             self._seed_from_prior(self.segmenter.small(image))
         gated = self.skin.seeded and self.background.ready
-        seg = self.segmenter.segment(image, keep=self.keep, gate=gated)
+        keep = self.keep
+        if self._prior_keep is not None and self.tracker.tracks[0].lost(self.tracker.lost_after):
+            keep = self._prior_keep if keep is None else cv2.bitwise_or(keep, self._prior_keep)
+        seg = self.segmenter.segment(image, keep=keep, gate=gated)
         t1 = time.perf_counter()
         blobs = self.tracker.step(seg, gated=gated, image=image)
         t2 = time.perf_counter()
@@ -122,12 +129,13 @@ class CameraTracker:
         return {"blobs": blobs, "missing": [lab for lab in LABELS if blobs[lab] is None],
                 "candidates": len(seg.candidates), "markers": marks}
 
-    def face_search_summary(self) -> str:
+    def face_search_summary(self, searches: int = 0) -> str:
         """What this camera has tried to find the face (for the no-face report)."""
         prior = self.tracker.prior_uv
-        return (f"looked near the calibrated rest-pose face position "
-                f"({prior[0]:.0f}, {prior[1]:.0f}) px with the {self.seeding} skin model "
-                f"({len(self.last_seg.candidates) if self.last_seg else 0} skin blobs in the last frame)")
+        return (f"looked near the face prior ({prior[0]:.0f}, {prior[1]:.0f}) px with the "
+                f"{self.seeding} skin model ({len(self.last_seg.candidates) if self.last_seg else 0} "
+                f"skin blobs in the last frame) and searched the whole image of every camera for "
+                f"head-sized skin blobs that agree across views ({searches} found so far)")
 
     def adopt(self, donor: SkinModel, name: str = "?") -> None:
         """Take another camera's learned skin model as this camera's (start-up shortcut: a side view
@@ -135,8 +143,9 @@ class CameraTracker:
         self.skin.skin, self.skin.scene = donor.skin.copy(), donor.scene.copy()
         self.skin._rebuild()
         self.seeding = "final"
-        self.tracker.reset()          # what it tracked under the old model may have been clutter
-        self.keep = None
+        if self.face_confirmed is None or self.frames - self.face_confirmed > 5:
+            self.tracker.reset()      # what it tracked under the old model may have been clutter
+            self.keep = None          # (a face another view confirmed just now is kept, hands too)
         log.info("%s: skin model adopted from %s", self.camera.name, name)
 
     def _tracked_mask(self, seg) -> np.ndarray | None:
@@ -164,7 +173,9 @@ class CameraTracker:
         s = seg.scale
         shift = 0.5 * (1.0 / s - 1.0)
         single = k_face >= 0 and blobs["face"] is not None and not blobs["face"]["merged_with"]
-        if single and face.frames_tracked >= int(self.o["seed_after"]):
+        confirmed = not self.require_confirm or (self.face_confirmed is not None
+                                                 and self.frames - self.face_confirmed <= 5)
+        if single and confirmed and face.frames_tracked >= int(self.o["seed_after"]):
             comp = cv2.compare(seg.labels, int(seg.candidates[k_face].index), cv2.CMP_EQ)
             centre = (face.pos - shift) * s
             r = np.sqrt(face.area / np.pi) * s
@@ -183,12 +194,48 @@ class CameraTracker:
             log.info("%s: no face found with the tentative skin model; back to the fixed rule",
                      self.camera.name)
 
-    def _seed_from_prior(self, small: np.ndarray) -> None:
-        """Tentative model from the colour that dominates where the calibration puts the face."""
-        prior = face_prior(self.camera)
+    def relocate_face(self, point: np.ndarray) -> bool:
+        """The face was found at world ``point`` (3,) metres by the whole-image search: it becomes
+        this camera's face prior, the side-of-body test is centred on it, and a camera still
+        learning its colours re-seeds its tentative model there.  False if it is not in view."""
+        uv = self.camera.project(np.asarray(point, float)[None])[0]
+        if not np.isfinite(uv).all() or not self.camera.in_image(uv[None])[0]:
+            return False
+        prior = face_prior(self.camera, face_point=point)
         if prior is None:
+            return False
+        face = self.tracker.tracks[0]
+        if self.seeding != "final" and face.pos is not None and np.linalg.norm(face.pos - prior[0]) > np.sqrt(prior[1]):
+            face.pos, face.missing, face.area = None, 10**6, 0.0     # it followed something else
+        self.tracker.relocate_face(*prior)
+        self.centre_body(point)
+        if self.last_seg is not None:     # a still face there passes the motion gate until tracked
+            sc = self.segmenter.scale
+            disc = np.zeros(self.last_seg.mask.shape, np.uint8)
+            cv2.circle(disc, (int(prior[0][0] * sc), int(prior[0][1] * sc)),
+                       int(1.5 * np.sqrt(prior[1] / np.pi) * sc) + 2, 255, -1)
+            self._prior_keep = disc
+        if self.auto and self.seeding != "final" and self.last_seg is not None:
+            self._seed_from_prior(self.last_seg.small)
+        return True
+
+    def centre_body(self, face_point: np.ndarray, move_m: float = 0.05) -> None:
+        """Centre the side-of-body test (:func:`lateral_fn`) on a face found at ``face_point``
+        (world metres): the user's midline runs through it, the working plane 11 cm in front."""
+        p = np.asarray(face_point, float)
+        if self._body_centre is not None and np.linalg.norm(p[:2] - self._body_centre) < move_m:
             return
-        (u, v), area = prior
+        moved = self._body_centre is None or np.linalg.norm(p[:2] - self._body_centre) > 0.1
+        first = self._body_centre is None and np.linalg.norm(p[:2] - (0.0, -0.19)) > 0.1
+        self._body_centre = p[:2].copy()
+        self.tracker.lateral = lateral_fn(self.camera, plane_y=float(p[1]) - 0.11, centre_x=float(p[0]))
+        if moved or first:        # hands labelled under the old midline are judged again
+            self.tracker.drop_wrong_side_hands()
+
+    def _seed_from_prior(self, small: np.ndarray) -> None:
+        """Tentative model from the colour that dominates where the face prior puts the face (the
+        calibrated rest pose, or where the whole-image search found it)."""
+        (u, v), area = self.tracker.prior_uv, self.tracker.prior_area
         s = self.segmenter.scale
         shift = 0.5 * (1.0 / s - 1.0)
         r = np.sqrt(area / np.pi) * s

@@ -25,6 +25,7 @@ import numpy as np
 
 from .agreement import HandAgreement
 from .core import CameraTracker, share_skin
+from .face_search import FaceSearch
 from .skin import PERMISSIVE_HI, PERMISSIVE_LO
 from .tracker import LABELS
 
@@ -101,6 +102,7 @@ def run_scenario(studio, rig, scenario: str, frames=None, options: dict | None =
     """
     trackers = {cam.name: CameraTracker(cam, dict(options or {}, markers=False)) for cam in rig}
     agree = HandAgreement() if next(iter(trackers.values())).o["agree_hands"] else None
+    search = FaceSearch(rig, every=int(next(iter(trackers.values())).o["face_search_every"]))
     stats = {lab: LabelStats() for lab in LABELS}
     t_ms, b_ms = [], []
     stage = {k: [] for k in ("segment", "track", "update")}
@@ -121,6 +123,7 @@ def run_scenario(studio, rig, scenario: str, frames=None, options: dict | None =
             out = tr.step(img)
             if agree is not None:
                 agree.check(name, i, out["blobs"], trackers)
+            search.after_step(name, i, trackers)
             t_ms.append((time.perf_counter() - t0) * 1e3)
             for k in stage:
                 stage[k].append(tr.timing_ms[k])

@@ -125,6 +125,31 @@ class LabelTracker:
         left.settled = right.settled = 0
         self._crossed = 0
 
+    def relocate_face(self, uv, area: float) -> None:
+        """A new face prior (full-res [u, v], expected area px), e.g. from the whole-image search;
+        a lost face track forgets where it was, so it is re-acquired around the new prior."""
+        self.prior_uv, self.prior_area = np.asarray(uv, float), float(area)
+        face = self.tracks[FACE]
+        if face.lost(self.lost_after):
+            face.pos, face.area = None, 0.0
+            for hand in self.tracks[1:]:      # a hand track that took the face while it was lost
+                if hand.pos is not None and np.linalg.norm(hand.pos - self.prior_uv) < 0.5 * np.sqrt(self.prior_area):
+                    hand.pos, hand.missing, hand.area = None, 10**6, 0.0
+
+    def drop_wrong_side_hands(self, margin_m: float = 0.05) -> None:
+        """Forget a hand track that lies clearly (> ``margin_m``) on the other hand's side of the
+        body (after the midline moved): it is re-acquired, on its own side."""
+        if self.lateral is None:
+            return
+        for t, want in ((LEFT, 1.0), (RIGHT, -1.0)):
+            tr = self.tracks[t]
+            if tr.pos is None or tr.lost(self.lost_after):
+                continue
+            lat = float(self.lateral(tr.pos[None])[0])
+            if np.isfinite(lat) and want * lat < -margin_m:
+                tr.pos, tr.missing, tr.area, tr.settled = None, 10**6, 0.0, 0
+                log.info("%s track dropped: %.2f m on the wrong side of the body's midline", tr.label, lat)
+
     def reset(self) -> None:
         """Forget every track (labels are re-acquired from the priors; track ids keep counting)."""
         self.tracks = [Track(lab) for lab in LABELS]
@@ -162,8 +187,10 @@ class LabelTracker:
         cost = cost + (np.log(a / ref_area) / 0.9) ** 2
         if gated:
             cost = cost + np.where(moving < 0.15, 2.0, 0.0)
-        if face_ok:   # a hand is not where the face is
+        if face_ok:   # a hand is not where the face is (or, while it is lost, where it should be)
             cost = cost + np.where(np.linalg.norm(c - face.pos, axis=1) < 0.5 * np.sqrt(face.area), 4.0, 0.0)
+        else:
+            cost = cost + np.where(np.linalg.norm(c - self.prior_uv, axis=1) < 0.5 * np.sqrt(self.prior_area), 4.0, 0.0)
         me = self.tracks[t]
         if me.pos is not None:   # re-entry: mildly prefer where it was last seen
             cost = cost + 0.5 * (np.linalg.norm(c - me.pos, axis=1) / (0.3 * self.w)) ** 2

@@ -38,10 +38,11 @@ def face_prior(camera, face_point=(0.0, -0.12, 1.19), radii=(0.062, 0.082)):
     return uv, area
 
 
-def lateral_fn(camera, plane_y: float = -0.3):
-    """pixels (K, 2) -> (K,) the person-left coordinate X (metres, +X = the person's own left) where
-    each pixel's ray meets the frontal plane ``y = plane_y`` (the working space in front of a seated
-    user, docs/contracts.md); NaN where the ray runs parallel to it or away from it.
+def lateral_fn(camera, plane_y: float = -0.3, centre_x: float = 0.0):
+    """pixels (K, 2) -> (K,) the person-left coordinate X - ``centre_x`` (metres, +X = the person's
+    own left) where each pixel's ray meets the frontal plane ``y = plane_y`` (the working space in
+    front of a seated user, docs/contracts.md; a user found elsewhere moves both, see
+    :mod:`.face_search`); NaN where the ray runs parallel to it or away from it.
 
     Works for oblique views too, where both hands can lie on one side of the face in the image.
     """
@@ -50,5 +51,5 @@ def lateral_fn(camera, plane_y: float = -0.3):
         with np.errstate(divide="ignore", invalid="ignore"):
             t = (plane_y - o[:, 1]) / d[:, 1]
             x = o[:, 0] + t * d[:, 0]
-        return np.where(np.isfinite(t) & (t > 0), x, np.nan)
+        return np.where(np.isfinite(t) & (t > 0), x - centre_x, np.nan)
     return lateral

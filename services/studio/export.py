@@ -42,8 +42,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="scripted scenario to render (default: tea)")
     p.add_argument("-o", "--output", required=True, type=Path, metavar="DIR",
                    help="output folder (created; must be empty unless --force)")
-    p.add_argument("--cameras", type=Path, default=None, metavar="PATH",
-                   help="camera rig to render from (default: config/cameras/studio.yaml)")
+    p.add_argument("--cameras", default=None, metavar="PATH",
+                   help="camera rig to render from: a cameras.yaml or a name in config/cameras/ "
+                        "(studio, studio3, studio4, room3; default: studio)")
     length = p.add_mutually_exclusive_group()
     length.add_argument("--seconds", type=float, default=None, metavar="S",
                         help="length to export (default: the whole scenario)")
@@ -53,7 +54,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--codec", default="mp4v", choices=sorted(CODECS),
                    help="; ".join(f"{k}: {v[1]}, {v[2]}" for k, v in CODECS.items()))
     p.add_argument("--force", action="store_true", help="write into a non-empty folder, replacing files")
+    p.add_argument("--motion", default=None, metavar="FILE",
+                   help="captured motion in place of the script: a .bvh, an .amc beside its .asf, or "
+                        "SKELETON.asf:CLIP.amc (the performer takes the clip's proportions)")
+    p.add_argument("--place", default=None, metavar="X,Y[,YAW]",
+                   help="put the performer's seat (or a clip's first pelvis) at X,Y metres, turned YAW "
+                        "degrees (default: the scripted seat at the origin / where the clip puts it)")
+    p.add_argument("--enter", type=float, default=0.0, metavar="S",
+                   help="the performer is out of view until S seconds, then slides in (default 0)")
     return p
+
+
+def rig_path(spec) -> Path:
+    """A rig file: a path, or the name of one in config/cameras/ (studio, studio3, studio4, room3)."""
+    if spec is None:
+        return config_dir() / "cameras" / "studio.yaml"
+    path = Path(spec)
+    named = config_dir() / "cameras" / f"{spec}.yaml"
+    return named if not path.suffix and not path.exists() and named.is_file() else path
 
 
 def _prepare(out: Path, rig: CameraRig, force: bool) -> None:
@@ -95,18 +113,25 @@ class _Progress:
 
 def export(scenario: str, out: Path, rig: CameraRig, n_frames: int | None = None,
            seconds: float | None = None, seed: int = 0, fps: float = 30.0, codec: str = "mp4v",
-           force: bool = False, studio_factory=None) -> dict:
+           force: bool = False, studio_factory=None, motion: str | None = None,
+           place: str | None = None, enter_s: float = 0.0) -> dict:
     """Render ``scenario`` into the video folder ``out``; returns a summary dict.
 
     ``n_frames`` / ``seconds`` bound the length (None: the whole scenario, which is also the
     maximum).  ``studio_factory`` replaces :class:`kagami.studio.studio.Studio` in tests.
+    ``motion``, ``place`` and ``enter_s``: see :mod:`kagami.studio.captured`.
     """
     if fps <= 0:
         raise ConfigError(f"--fps {fps}: give a positive frame rate")
+    extra = {}
+    if motion is not None or place or enter_s:
+        from kagami.studio.captured import Placement
+        extra = {"motion": motion, "place": Placement.parse(place, enter_s)}
     _prepare(out, rig, force)
     if studio_factory is None:
         from kagami.studio.studio import Studio as studio_factory  # noqa: N813
-    studio = studio_factory(rig, scenario=scenario, seed=seed, fps=fps)
+    studio = studio_factory(rig, scenario=scenario, seed=seed, fps=fps, **extra)
+    scenario = getattr(studio, "scenario", scenario)
     total = int(studio.n_frames)
     if seconds is not None:
         n_frames = int(round(seconds * fps))
@@ -134,9 +159,10 @@ def main(argv: list[str] | None = None) -> int:
     """``kagami studio export``: 0 on success, 2 on a user error (the message says what to do)."""
     args = build_parser().parse_args(argv)
     try:
-        rig = CameraRig.load(args.cameras or config_dir() / "cameras" / "studio.yaml")
+        rig = CameraRig.load(rig_path(args.cameras))
         summary = export(args.scenario, args.output, rig, n_frames=args.frames, seconds=args.seconds,
-                         seed=args.seed, fps=args.fps, codec=args.codec, force=args.force)
+                         seed=args.seed, fps=args.fps, codec=args.codec, force=args.force,
+                         motion=args.motion, place=args.place, enter_s=args.enter)
     except KagamiError as exc:
         log.error("%s", exc)
         return 2

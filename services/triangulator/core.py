@@ -16,6 +16,7 @@ from kagami.runtime.cameras import CameraRig
 from kagami.runtime.errors import MessageError
 from kagami.runtime.body import EFFECTORS
 
+from .labels import agree_labels
 from .panel import PanelEstimator, PanelModel
 from .smoothing import MotionGate, OneEuroFilter
 from .triangulate import Triangulator
@@ -81,12 +82,14 @@ class EffectorsCore:
             :class:`~kagami.triangulator.smoothing.MotionGate` (points that jump are missing).
         min_blob_confidence: blobs below this are not used (the tracker reports a hidden hand's
             constant-velocity prediction at 0.15: a guess, not a measurement).
+        agree_labels: with three views or more, a view whose labels are permuted relative to the
+            others is corrected first (:mod:`kagami.triangulator.labels`; ``relabelled_views``).
     """
 
     def __init__(self, rig: CameraRig, max_reprojection_px: float = 3.0,
                  panel: PanelModel | None = None, panel_method: str = "triangulate",
                  smoothing: Mapping | None = None, motion_gate: Mapping | None = None,
-                 min_blob_confidence: float = 0.2):
+                 min_blob_confidence: float = 0.2, agree_labels: bool = True):
         self.rig = rig
         self.names = rig.names
         self.triangulator = Triangulator(list(rig), max_reprojection_px=max_reprojection_px)
@@ -95,6 +98,8 @@ class EffectorsCore:
         self.gate = MotionGate(len(PARTS), **dict(motion_gate)) if motion_gate is not None else None
         self.min_conf = float(min_blob_confidence)
         self.rejected_views = 0
+        self.agree = bool(agree_labels)
+        self.relabelled_views = 0
         self._last = np.full((len(PARTS), 3), np.nan)   # last published positions
         self._last_t: int | None = None
 
@@ -108,6 +113,10 @@ class EffectorsCore:
             if name in blobs:
                 px[:, v], conf[:, v] = blobs[name]
         px[conf < self.min_conf] = np.nan
+        if self.agree and len(self.names) >= 3:
+            px, conf, changed = agree_labels(self.triangulator, list(self.rig), px, conf,
+                                             max_px=self.triangulator.max_reprojection_px)
+            self.relabelled_views += len(changed)
         prior = None
         if stamp_ns is not None and self._last_t is not None and 0 < (stamp_ns - self._last_t) * 1e-9 <= PRIOR_MAX_AGE_S:
             prior = self._last
