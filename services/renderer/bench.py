@@ -22,6 +22,7 @@ from kagami.runtime import body
 
 from .core import RoomRenderer, _room_mesh
 from .drawing import wxyz_about_z
+from .gl import pyrender_module
 from .overlay import encode_jpeg
 from .viewpoint import viewpoint
 
@@ -137,7 +138,10 @@ def main(argv: list[str] | None = None) -> int:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--frames", type=int, default=60, help="frames measured per renderer and size")
     p.add_argument("--sizes", default="640x480,320x240", help="comma-separated WxH")
+    p.add_argument("--gl-threads", type=int, default=0,
+                   help="llvmpipe rasteriser threads for both (0, the service's default: the calling thread)")
     args = p.parse_args(argv)
+    pyrender_module(None, args.gl_threads)
     skeletons = _skeletons(30)
     print(f"{'size':>9}  {'kagami fps':>10}  {'+jpeg fps':>9}  {'pbr fps':>8}  {'bare fps':>8}  "
           f"{'kagami/bare':>11}  {'pbr/bare':>8}  pbr vs bare: differing px")
