@@ -61,6 +61,7 @@ class McapSource(FrameSource):
     """
 
     live = False
+    keeps_stamps = True  # a replay keeps the recorded stamps (docs/design.md §4)
 
     def __init__(self, path: str | Path, rig: CameraRig | None = None, loop: bool = False):
         self.recording = _recording(path)

@@ -69,7 +69,7 @@ def run(node, ctx, **factories) -> None:
                 continue
             if not gate.wait_turn(tick.index):
                 break
-            stamp = tick.stamp_ns if source.live else time.time_ns()
+            stamp = tick.stamp_ns if source.live or source.keeps_stamps else time.time_ns()
             publish_tick(node, tick, stamp)
             last_seq, published = tick.index, published + 1
             if not gate.published(tick.index, resend=lambda: publish_tick(node, tick, stamp)):

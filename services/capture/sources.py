@@ -62,6 +62,7 @@ class FrameSource:
     rig: CameraRig
     fps: float
     live: bool = False
+    keeps_stamps: bool = False  # a recording: publish each tick's recorded stamp_ns, not now
 
     def read(self) -> Tick | None:
         """The next tick, or None at the end of the source."""

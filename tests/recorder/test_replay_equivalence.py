@@ -120,7 +120,8 @@ def test_mcap_source_runs_the_pipeline_on_recorded_frames(kagami, pipeline, tmp_
     assert "reached the end of its source" in out
     rec = Recording(again)
     assert sorted(_by_seq(again, "skeleton")) == sorted(_by_seq(first, "frames/cam0"))
-    original = {m.seq: m.body["image"] for m in (r.message() for r in Recording(first).records(["frames/cam1"]))}
+    original = {m.seq: m for m in (r.message() for r in Recording(first).records(["frames/cam1"]))}
     for r in rec.records(["frames/cam1"]):
         m = r.message()
-        assert np.array_equal(m.body["image"], original[m.seq])  # the recorded pixels, republished
+        assert np.array_equal(m.body["image"], original[m.seq].body["image"])  # the recorded pixels, republished
+        assert m.stamp_ns == original[m.seq].stamp_ns  # and the recorded capture stamps
