@@ -40,7 +40,8 @@ def moments() -> list[tuple[str, dict, dict]]:
                 "press": "a still hand on 'door': the ring fills"}
     out = []
     for i, (name, hands) in enumerate(plan):
-        pts = {"face": {"position": FACE.tolist()}, **{h: {"position": [float(v) for v in p]} for h, p in hands.items()}}
+        pts = {"face": {"position": FACE.tolist()},
+               **{h: {"position": [float(v) for v in p]} for h, p in hands.items()}}
         step = sw.step({"points": pts, "panel": None}, i / 30, i)
         if name:
             out.append((captions[name], pts, step.scene))
