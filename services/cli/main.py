@@ -146,6 +146,9 @@ def cmd_up(args) -> int:
         from kagami.affordance_engine.switching import start_scene
         load_scene_file(start_scene(overrides.get("affordance-engine", {}).get("scene")
                                     or scene_name(Options(), graph)))
+        if str(overrides.get("affordance-engine", {}).get("selector", True)).lower() not in ("false", "0"):
+            from kagami.affordance_engine.selector import load_selector
+            load_selector()                       # a bad config/selector.yaml, named before anything starts
     table = sys.stdout.isatty() and not args.no_table
     log_dir = Path(args.log_dir) if args.log_dir else None
     if table and log_dir is None:  # the live table owns the terminal: service logs go to files
