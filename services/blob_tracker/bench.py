@@ -35,10 +35,16 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", action="append", choices=SCENARIOS,
                    help="scenario to run (repeatable; default: all four)")
     p.add_argument("--frames", type=int, default=None, help="first N frames of each scenario (default: all)")
-    p.add_argument("--cameras", default="studio", help="rig: studio, studio4 or a cameras.yaml (default %(default)s)")
+    p.add_argument("--cameras", default="studio", help="rig: studio, studio3, studio4, room3 or a cameras.yaml (default %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="studio seed (default %(default)s)")
     p.add_argument("--shots", metavar="DIR", help="write a few annotated frames per scenario (tracker_*.png)")
     p.add_argument("--check", action="store_true", help="exit with 1 when a goal is missed")
+    p.add_argument("--motion", metavar="FILE", help="captured motion (.bvh, .amc beside its .asf): the whole "
+                   "chain in 3D (bench3d) beside the scripted scenes")
+    p.add_argument("--place", metavar="X,Y[,YAW]", help="the performer moved there (3D report)")
+    p.add_argument("--enter", type=float, default=0.0, metavar="S", help="the performer enters at S s (3D report)")
+    p.add_argument("--video", metavar="DIR", help="a video folder, e.g. a lossy export (3D report)")
+    p.add_argument("--n-cameras", type=int, default=None, metavar="N", help="the rig's first N cameras (3D report)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="tracker option override, e.g. --set scale=1.0 (repeatable)")
     return p
@@ -84,6 +90,13 @@ def main(argv: list[str] | None = None) -> int:
         log.error("%s", exc)
         return 1
     out = sys.stdout
+    if args.motion or args.place or args.enter or args.video:
+        from .bench3d import main as chain_main
+        try:
+            return chain_main(args, out)
+        except KagamiError as exc:
+            log.error("%s", exc)
+            return 1
     failed = []
     all_t, all_b, mk = [], [], []
     print(f"blob tracker on the synthetic studio ({len(rig)} cameras, "

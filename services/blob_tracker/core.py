@@ -143,10 +143,17 @@ class CameraTracker:
         self.skin.skin, self.skin.scene = donor.skin.copy(), donor.scene.copy()
         self.skin._rebuild()
         self.seeding = "final"
+        self._restart_background()
         if self.face_confirmed is None or self.frames - self.face_confirmed > 5:
             self.tracker.reset()      # what it tracked under the old model may have been clutter
             self.keep = None          # (a face another view confirmed just now is kept, hands too)
         log.info("%s: skin model adopted from %s", self.camera.name, name)
+
+    def _restart_background(self) -> None:
+        """A model learned after the background settled: the background starts again, so its
+        warm-up (motion gate off) lets still hands, absorbed meanwhile, be acquired."""
+        if self.background.ready:
+            self.background.reset()
 
     def _tracked_mask(self, seg) -> np.ndarray | None:
         idx = sorted({int(seg.candidates[k].index) for k in self.tracker.assigned if k >= 0})
@@ -185,6 +192,7 @@ class CameraTracker:
                 scene = cv2.bitwise_not(cv2.dilate(comp, _K5, iterations=3))
                 self.skin.seed(seg.small, skin, scene)
                 self.seeding = "final"
+                self._restart_background()
                 log.info("%s: skin model seeded from the face blob at %s (frame %d)", self.camera.name,
                          np.round(face.pos, 1).tolist(), self.frames)
             return
