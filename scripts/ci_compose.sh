@@ -75,7 +75,7 @@ docker-compose config -q
 KAGAMI_CAMERAS=/data/cameras.yaml docker-compose -f docker-compose.yml -f docker-compose.cameras.yml config -q
 "$PY" -m kagami.cli.main compose --check
 say "docker build -t kagami:latest . (one image for every service)"
-timeout 900 "$DOCKER" build -q -t kagami:latest . >/dev/null
+timeout 900 "$DOCKER" build -q --force-rm -t kagami:latest . >/dev/null
 # the containers of the stages built in this checkout (a stage still unwritten is left out, said so)
 read -r -a stages < <("$PY" - <<'PYEOF'
 import sys
