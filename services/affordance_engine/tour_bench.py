@@ -133,6 +133,8 @@ def main(argv: list[str]) -> int:
     p.add_argument("--tour", default="tour", help="a tour of config/selector.yaml")
     p.add_argument("--port-offset", type=int, default=1700, help="move the private graph's ports by this")
     p.add_argument("--json", action="store_true", help="print the figures as one JSON object")
+    p.add_argument("--timeout", type=float, default=1800.0, help="give up after this many seconds (the tour "
+                   "is 4032 ticks; on a busy 2-core machine it takes 10-20 min)")
     p.add_argument("--replay", nargs="+", metavar="FILE.jsonl", help="tapped effectors through the selector "
                    "instead (the scene is the file's name)")
     args = p.parse_args(argv)
@@ -144,7 +146,7 @@ def main(argv: list[str]) -> int:
                   "of the summon height at the closest")
         return 0
     t0 = time.perf_counter()
-    fig = analyse(run_tour(args.tour, args.port_offset))
+    fig = analyse(run_tour(args.tour, args.port_offset, timeout_s=args.timeout))
     fig["wall_s"] = round(time.perf_counter() - t0, 1)
     if args.json:
         print(json.dumps(fig))
