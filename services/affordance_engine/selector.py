@@ -182,7 +182,8 @@ class Selector:
             self.up_since = t_s
         self.state = "summoning"
         self.summon_progress = min(1.0, (t_s - self.up_since) / self.spec.hold_s)
-        self.origin = np.asarray(face, float).copy()
+        if face is not None:
+            self.origin = np.asarray(face, float).copy()
         if t_s - self.up_since >= self.spec.hold_s - 1e-9:
             self.state, self.opened_s, self.armed = "open", t_s, False
             self.gesture_start_s = self.up_since
@@ -198,6 +199,7 @@ class Selector:
             p = hands.get(h)
             near = None
             if p is None and h in self.on_button and self.history[h].lost_for(t_s) <= GAP_S:
+                best = max(best, min(1.0, (t_s - self.on_button[h][1]) / self.spec.dwell_s))
                 continue                        # lost for a moment: the dwell goes on
             if p is not None:
                 d = {s: float(np.linalg.norm(p - c)) for s, c in buttons.items() if s != current}

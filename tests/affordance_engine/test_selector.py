@@ -71,6 +71,11 @@ def test_a_hand_lost_for_a_frame_or_two_does_not_break_the_hold_but_a_longer_los
     assert _types(d).count("selector_open") == 1
     d = _switcher()
     _raise_both(d, 0.4)
+    selector = d.eng.selector                             # the face gone as well for a tick: no harm
+    assert selector.step(d.t, {"left_hand": None, "right_hand": None}, None, "tea") == ([], None)
+    assert selector.state == "summoning" and np.isfinite(selector.origin).all()
+    d = _switcher()
+    _raise_both(d, 0.4)
     d.hold(0.5, lost=("left_hand",))                      # half a second unseen: start again
     d.hold(SPEC.hold_s - 0.3)
     assert "selector_open" not in _types(d)
