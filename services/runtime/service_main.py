@@ -42,6 +42,9 @@ def load_service_module(module_name: str):
 
 
 def resolve_rig(graph: Graph, cameras_path: str | None) -> tuple[CameraRig, Path]:
+    if not (cameras_path or graph.default_cameras):
+        raise ConfigError(f"{graph.source}: no cameras: (a cameras.yaml, relative to the file) and no "
+                          "--cameras given; name the rig in one of them")
     path = graph.resolve_path(cameras_path or graph.default_cameras)
     try:
         return CameraRig.load(path), path
