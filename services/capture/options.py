@@ -17,6 +17,9 @@ class Options:
     fps: float = 30.0                       # synthetic studio frame rate (frames per second)
     performer_height_m: float | None = None  # synthetic studio: the performer's height (None: 1.70 m)
     noise: bool = True                      # synthetic studio: sensor noise, blur and light drift
+    motion: str | None = None               # synthetic studio: captured motion file in place of the script
+    place: str | None = None                # synthetic studio: "X,Y[,YAW]" where the performer is (m, deg)
+    enter_s: float = 0.0                    # synthetic studio: the performer enters after this (s)
     cameras: str | None = None              # cameras.yaml overriding ctx.rig (required for camera:<ids>)
     max_frames: int | None = None           # stop after this many ticks
     flow_window: int = 1                    # rate max: ticks in flight ahead of the sinks (1 = lossless

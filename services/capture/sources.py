@@ -91,7 +91,8 @@ class SyntheticSource(FrameSource):
 
     def __init__(self, rig: CameraRig, scenario: str = "tea", seed: int = 0, fps: float = 30.0,
                  loop: bool = False, studio_factory: Callable | None = None,
-                 height_m: float | None = None, noise: bool = True):
+                 height_m: float | None = None, noise: bool = True, motion: str | None = None,
+                 place: str | None = None, enter_s: float = 0.0):
         """``height_m``: the performer's height (None: the skeleton's reference); ``noise``: False
         for clean images (no sensor noise, blur or light drift)."""
         if studio_factory is None:
@@ -100,6 +101,9 @@ class SyntheticSource(FrameSource):
         self.fps = float(fps)
         self.loop = bool(loop)
         extra = {k: v for k, v in (("height_m", height_m), ("noise", noise)) if v not in (None, True)}
+        if motion or place or enter_s:       # captured motion / placement (kagami.studio.captured)
+            from kagami.studio.captured import Placement
+            extra.update(motion=motion or None, place=Placement.parse(place, enter_s))
         self.studio = studio_factory(rig, scenario=scenario, seed=seed, fps=self.fps, **extra)
         self.n_frames = int(self.studio.n_frames)
         if self.n_frames <= 0:
@@ -183,7 +187,9 @@ def open_source(spec: str, options: dict, rig: CameraRig | None = None, **factor
                                seed=int(options.get("seed", 0)), fps=float(options.get("fps", 30.0)),
                                loop=options.get("loop") is not False,  # the studio loops unless told not to
                                studio_factory=factories.get("studio_factory"),
-                               height_m=options.get("performer_height_m"), noise=options.get("noise", True) is not False)
+                               height_m=options.get("performer_height_m"), noise=options.get("noise", True) is not False,
+                               motion=options.get("motion"), place=options.get("place"),
+                               enter_s=float(options.get("enter_s") or 0.0))
     from kagami.capture.camera import CameraSource
     rate = options.get("rate")
     return CameraSource(parse_devices(arg), rig,

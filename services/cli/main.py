@@ -60,7 +60,7 @@ DIRECT = {
 }
 
 # `kagami up` flags that set an option of the capture service
-CAPTURE_FLAGS = ("source", "scenario", "rate", "loop", "seed")
+CAPTURE_FLAGS = ("source", "scenario", "rate", "loop", "seed", "motion", "place", "enter")
 
 
 def _call_tool(verb: str, name: str, argv: list[str]) -> int:
@@ -113,7 +113,10 @@ def cmd_up(args) -> int:
     for flag in CAPTURE_FLAGS:
         value = getattr(args, flag)
         if value is not None and value is not False:  # --seed 0 is a seed
-            overrides.setdefault("capture", {})[flag] = value
+            if flag == "motion":                      # a path of the user's, from here
+                value = str(Path(value).resolve()) if ":" not in value else ":".join(
+                    str(Path(p).resolve()) for p in value.split(":", 1))
+            overrides.setdefault("capture", {})["enter_s" if flag == "enter" else flag] = value
     if args.scenario and "affordance-engine" in graph.services:  # the engine loads the same scene
         overrides.setdefault("affordance-engine", {}).setdefault("scene", args.scenario)
     if args.rate == "max" and "affordance-engine" in graph.services:  # its dwell times: script time
@@ -187,6 +190,10 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument("--record", metavar="FILE.mcap", help="record every stream into this MCAP file (docs/recording.md)")
     up.add_argument("--scenario", help="tea | handshake | door | turntable (synthetic studio), or a tour "
                     "of config/selector.yaml (tour: every scene, switched by gesture)")
+    up.add_argument("--motion", metavar="FILE", help="captured motion drives the studio's performer (.bvh, "
+                    ".amc beside its .asf, or SKELETON.asf:CLIP.amc)")
+    up.add_argument("--place", metavar="X,Y[,YAW]", help="the studio's performer placed there (metres, degrees)")
+    up.add_argument("--enter", type=float, metavar="S", help="the studio's performer enters after S seconds")
     up.add_argument("--rate", help="replay rate of a video folder: fps, or 'max'")
     up.add_argument("--loop", action="store_true", help="loop a video folder instead of ending")
     up.add_argument("--seed", type=int, help="seed of the synthetic studio")
