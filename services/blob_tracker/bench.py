@@ -51,7 +51,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _rig(spec: str) -> CameraRig:
-    if spec in ("studio", "studio4"):
+    if (config_dir() / "cameras" / f"{spec}.yaml").is_file():
         return CameraRig.load(config_dir() / "cameras" / f"{spec}.yaml")
     return CameraRig.load(Path(spec))
 
