@@ -13,7 +13,7 @@ from kagami.runtime.errors import KagamiError
 BG, INK, GRID = (255, 255, 255), (40, 40, 40), (220, 220, 220)
 LINE_COLOURS = [(200, 90, 30), (40, 40, 220), (40, 160, 40), (160, 40, 160), (30, 160, 200), (120, 120, 120)]
 STAGE_COLOURS = {"blob-tracker": (60, 120, 230), "triangulator": (70, 170, 70), "affordance-engine": (180, 110, 40),
-                 "pose-synthesiser": (170, 60, 170), "renderer": (90, 90, 90)}
+                 "pose-synthesiser": (170, 60, 170)}   # the skeleton's trace ends at the pose synthesiser
 FONT = cv2.FONT_HERSHEY_SIMPLEX
 
 
