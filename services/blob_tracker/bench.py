@@ -35,7 +35,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", action="append", choices=SCENARIOS,
                    help="scenario to run (repeatable; default: all four)")
     p.add_argument("--frames", type=int, default=None, help="first N frames of each scenario (default: all)")
-    p.add_argument("--cameras", default="studio", help="rig: studio, studio3, studio4, room3 or a cameras.yaml (default %(default)s)")
+    p.add_argument("--cameras", default="studio",
+                   help="rig: studio, studio3, studio4, room3 or a cameras.yaml (default %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="studio seed (default %(default)s)")
     p.add_argument("--shots", metavar="DIR", help="write a few annotated frames per scenario (tracker_*.png)")
     p.add_argument("--check", action="store_true", help="exit with 1 when a goal is missed")

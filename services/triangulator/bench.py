@@ -147,7 +147,8 @@ def accuracy(args) -> int:
     scenarios = list(SCENARIOS) if args.scenario == "all" else args.scenario.split(",")
     model = PanelModel.load(config_dir() / "panel.yaml")
     print(f"accuracy on the synthetic studio: rig {args.rig} ({len(rig)} cameras), source {args.source}"
-          + (f" ({args.noise_px} px noise, {100 * args.outliers:.0f}% wild blobs)" if args.source == "projected" else "")
+          + (f" ({args.noise_px} px noise, {100 * args.outliers:.0f}% wild blobs)"
+             if args.source == "projected" else "")
           + (f", {args.wrong} blobs 40 px off" if args.wrong else "")
           + (", no motion gate" if args.no_gate else ", motion gate on"))
     print(f"{'scenario':<11}{'point':<11}{'RMS cm':>8}{'median':>8}{'p95':>8}{'present':>9}{'frames':>8}")

@@ -118,7 +118,8 @@ class EffectorsCore:
                                              max_px=self.triangulator.max_reprojection_px)
             self.relabelled_views += len(changed)
         prior = None
-        if stamp_ns is not None and self._last_t is not None and 0 < (stamp_ns - self._last_t) * 1e-9 <= PRIOR_MAX_AGE_S:
+        if (stamp_ns is not None and self._last_t is not None
+                and 0 < (stamp_ns - self._last_t) * 1e-9 <= PRIOR_MAX_AGE_S):
             prior = self._last
         return self.triangulator.solve(px, conf, prior=prior)
 

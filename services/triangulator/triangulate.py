@@ -17,7 +17,8 @@ agree with a point made from a pair of them (every pair is tried; ties go to the
 where the point was last seen, if the caller says, else to the smaller residual).
 Then, while a used view is still over the threshold, the one whose removal leaves the smallest worst
 residual is dropped (leave-one-out, so one wild view cannot make an honest one look worst) and the
-point is solved again, while at least ``min_views`` views remain.  A point that is still inconsistent with only two views
+point is solved again, while at least ``min_views`` views remain.  A point that is still
+inconsistent with only two views
 left, or that fewer than two views saw, is missing (NaN): never guessed.
 
 Shapes: ``M`` points, ``V`` cameras (in the order the Triangulator was built with).  NaN = not seen.

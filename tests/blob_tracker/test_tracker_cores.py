@@ -123,7 +123,8 @@ def test_hands_crossing_keep_their_labels():
 
 def test_hand_leaving_is_missing_never_invented_and_comes_back():
     def left(i):
-        p = lin((420, 320), (700, 320), 10, 25)(i) if i < 25 else (None if i < 35 else lin((700, 320), (420, 320), 35, 50)(i))
+        p = (lin((420, 320), (700, 320), 10, 25)(i) if i < 25
+             else (None if i < 35 else lin((700, 320), (420, 320), 35, 50)(i)))
         return None if p is None or p[0] > 680 else p
     rows, ct = run(MiniScene(left=left, right=lambda i: (220.0, 330.0)), 60)
     assert all(r["left_hand"] is None for r in rows[25:36])            # out of view: reported missing

@@ -6,7 +6,6 @@ also the "camera starts mid-run" case).  Goals (the issue's): label right in >= 
 where the part is visible, median centroid error <= 1.5 px, no swap longer than 3 frames inside the
 ``cross`` / ``hand_over_face`` phases.
 """
-import numpy as np
 import pytest
 
 from kagami.blob_tracker.evaluate import run_scenario

@@ -1,6 +1,7 @@
 """The 1 cm goal at unit level: studio truth projected with tracker-like noise, through the core.
 
-Per scenario of the synthetic studio (every frame: the gate works at the capture rate), face and hands are projected into every
+Per scenario of the synthetic studio (every frame: the gate works at the capture rate), face and
+hands are projected into every
 view where they lie in the image, with 1 px of seeded centroid noise and 2 % wild blobs; the
 effectors core (triangulation, rejection, motion gate) must bring each point within 1.0 cm RMS.
 With four cameras and one camera's blobs 40 px off, the wrong view must be rejected.
