@@ -9,7 +9,7 @@ tick:
    (``detail.reason: scene_switch``, in the old scene), and no hand stays claimed;
 2. the new scene file is loaded and its engine built (its clock continues the old one's, so ``t_s``
    keeps counting from the first tick of the run); the pressing hand is offered to the new scene's
-   objects only once it has left the button by ``LEAVE_M``;
+   objects only once it has left the button by ``LEAVE_M`` and come to rest (``SETTLE_S``);
 3. a ``scene_switch`` event (``object: selector``, ``hand``: the pressing hand, ``scene``: the new
    scene; ``detail``: ``from``, ``to``, ``gesture``, ``gesture_start_s``, ``summoned_s``,
    ``released``) and the new engine steps the same effectors at once, so the returned ``scene`` body
@@ -34,7 +34,9 @@ from .selector import GESTURE, Selector, SelectorSpec
 
 log = logging.getLogger(__name__)
 
-LEAVE_M = 0.15      # the pressing hand is the new scene's once this far from the button, metres
+LEAVE_M = 0.15      # the pressing hand is the new scene's once this far from the button, metres,
+SETTLE_S = 0.3      #   and kept still this long (seconds) within SETTLE_M (RMS, metres): the
+SETTLE_M = 0.02     #   choosing motion has ended, it is not passing through an object's zone
 
 
 class SceneSwitcher:
@@ -119,12 +121,15 @@ class SceneSwitcher:
 
     def _free_pressing_hand(self, effectors: dict) -> None:
         """The hand that pressed is offered to the new scene once it is ``LEAVE_M`` from the button
-        (or unseen): the button may sit near an object of the new scene (the robot's offer)."""
+        and has come to rest (still for ``SETTLE_S``): the button may sit near an object of the new
+        scene (the robot's offer), which must not take the hand on its way back from the button."""
         if self.pressed is None or not isinstance(effectors, dict) or not isinstance(effectors.get("points"), dict):
             return
         hand, button = self.pressed
         pos = _point(effectors["points"].get(hand), hand, [])
-        if pos is None or float(np.linalg.norm(pos - button)) > LEAVE_M:
+        history = self.selector.history[hand]
+        if pos is not None and history.last_seen_s is not None and float(np.linalg.norm(pos - button)) > LEAVE_M \
+                and history.still(history.last_seen_s, SETTLE_S, SETTLE_M) is not None:
             self.engine.owner.pop(hand, None)
             self.pressed = None
 

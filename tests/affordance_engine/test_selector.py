@@ -167,8 +167,15 @@ def test_the_pressing_hand_is_not_offered_to_the_new_scene_until_it_leaves_the_b
     d.hold(SPEC.dwell_s + 0.6)
     assert d.eng.name == "handshake"
     assert d.steps[-1].scene["objects"]["robot"]["state"] == "rest"   # not reaching for the presser
-    d.move("right_hand", REST["right_hand"], 0.6)         # away from the button, then offered on
-    d.move("right_hand", robot_offer, 1.0)                #   purpose: the robot reaches for it
+    through = button + [0.0, 0.0, 0.16]                   # past the button's reach, in the offer zone
+    assert np.linalg.norm(through - robot_offer) < 0.2
+    start = len(d.steps)
+    d.move("right_hand", through, 0.3)                    # back to the desk through the offer zone:
+    d.move("right_hand", REST["right_hand"], 0.5)         #   the robot does not reach for it
+    states = {s.scene["objects"]["robot"]["state"] for s in d.steps[start:]}
+    assert states == {"rest"}, states
+    d.hold(0.5)                                           # come to rest: the hand is the scene's
+    d.move("right_hand", robot_offer, 1.0)                # offered on purpose: the robot reaches for it
     d.hold(1.0)
     assert d.steps[-1].scene["objects"]["robot"]["state"] in ("reach", "shake")
 
