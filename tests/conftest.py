@@ -13,7 +13,7 @@ FIXTURES = str(Path(__file__).resolve().parent / "fixtures")
 sys.path.insert(0, FIXTURES)
 os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (FIXTURES, os.environ.get("PYTHONPATH")) if p)
 
-from kagami.runtime.testing import KagamiProcess
+from kagami.runtime.testing import KagamiProcess  # noqa: E402 - after the fixture path is set
 
 
 @pytest.fixture

@@ -38,7 +38,8 @@ from .model import Affordance, Tick
 class Graspable(Affordance):
     type = "graspable"
     DEFAULTS = {"reach_radius": 0.04, "dwell_s": 0.3, "posture": "grasp", "lift_m": 0.05,
-                "release_height_m": 0.04, "release_dwell_s": 0.3, "still_m": 0.012, "lost_s": 4.0, "dwell_still_m": 0.02,
+                "release_height_m": 0.04, "release_dwell_s": 0.3, "still_m": 0.012, "lost_s": 4.0,
+                "dwell_still_m": 0.02,
                 "approach_m": 0.08, "home_snap_m": 0.0,
                 "requires": None}
 

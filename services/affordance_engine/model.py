@@ -13,7 +13,7 @@ import numpy as np
 
 from kagami.runtime.body import HANDS
 
-from .geometry import HandHistory, rot_z
+from .geometry import rot_z
 
 
 @dataclasses.dataclass

@@ -132,7 +132,8 @@ def _reference_problems(doc: dict) -> list[str]:
                                 f"{req['object']!r} is not an object of this scene")
             elif req["value"] not in have:
                 problems.append(f"object {oid!r}, field affordances.graspable.requires.value: "
-                                f"{req['object']!r} has no value {req['value']!r} (it has: {', '.join(have) or 'none'})")
+                                f"{req['object']!r} has no value {req['value']!r} "
+                                f"(it has: {', '.join(have) or 'none'})")
         agent = aff.get("handshake_agent")
         if agent and agent["offer"] not in places:
             problems.append(f"object {oid!r}, field affordances.handshake_agent.offer: {agent['offer']!r} "

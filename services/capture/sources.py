@@ -187,7 +187,8 @@ def open_source(spec: str, options: dict, rig: CameraRig | None = None, **factor
                                seed=int(options.get("seed", 0)), fps=float(options.get("fps", 30.0)),
                                loop=options.get("loop") is not False,  # the studio loops unless told not to
                                studio_factory=factories.get("studio_factory"),
-                               height_m=options.get("performer_height_m"), noise=options.get("noise", True) is not False,
+                               height_m=options.get("performer_height_m"),
+                               noise=options.get("noise", True) is not False,
                                motion=options.get("motion"), place=options.get("place"),
                                enter_s=float(options.get("enter_s") or 0.0))
     from kagami.capture.camera import CameraSource

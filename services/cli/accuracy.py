@@ -8,7 +8,6 @@ p90, cm).  Works on any source that publishes truth: the studio, or a video fold
 """
 from __future__ import annotations
 
-import argparse
 import json
 import time
 

@@ -5,7 +5,8 @@ image the ``Dockerfile`` builds.  Containers find each other by service name
 (``KAGAMI_HOST_<SERVICE>``), bind on every interface inside their network
 (``KAGAMI_BIND_HOST=0.0.0.0``; no start order: ZeroMQ reconnects) and publish their ports on the
 host's 127.0.0.1 only, so ``kagami tap``/``status`` on the host work unchanged and nothing is
-reachable from outside unless a user says so.  Healthchecks read each service's own heartbeat (``kagami status --service``).
+reachable from outside unless a user says so.  Healthchecks read each service's own heartbeat
+(``kagami status --service``).
 
     kagami compose             write docker-compose.yml (and docker-compose.cameras.yml)
     kagami compose --check     exit 1 when the committed files differ from what would be written

@@ -139,7 +139,8 @@ def cmd_tap(args) -> int:
                 if args.json:
                     print(json.dumps({"topic": msg.topic, "seq": msg.seq, "hops_ms": dict(hops)}), file=out, flush=True)
                 else:
-                    print(f"{msg.topic} seq={msg.seq}  " + "  ".join(f"{k} {v:.2f}ms" for k, v in hops), file=out, flush=True)
+                    print(f"{msg.topic} seq={msg.seq}  " + "  ".join(f"{k} {v:.2f}ms" for k, v in hops),
+                          file=out, flush=True)
                 continue
             if args.json:
                 print(json.dumps({"topic": msg.topic, "schema": msg.schema, "version": msg.version, "seq": msg.seq,
@@ -235,7 +236,8 @@ def cmd_graph(args) -> int:
             for family in spec.inputs:
                 src = graph.publisher_of(family)
                 label = f"{family}/&lt;cam&gt;" if src.outputs[family].per_camera else family
-                print(f"  {src.name.replace('-', '_')}[{src.name}] -- {label} --> {spec.name.replace('-', '_')}[{spec.name}]")
+                a, b = src.name.replace("-", "_"), spec.name.replace("-", "_")
+                print(f"  {a}[{src.name}] -- {label} --> {b}[{spec.name}]")
         return 0
     for spec in graph.services.values():
         insts = graph.instances(spec, cameras)
@@ -259,7 +261,8 @@ def add_parsers(sub) -> None:
         p.add_argument("--cameras", help="cameras.yaml (for per-camera replicas)")
 
     tap = sub.add_parser("tap", help="print the messages of one or more topics")
-    tap.add_argument("topics", nargs="+", metavar="TOPIC", help="a topic (frames/cam0) or a family prefix (frames, status)")
+    tap.add_argument("topics", nargs="+", metavar="TOPIC",
+                     help="a topic (frames/cam0) or a family prefix (frames, status)")
     tap.add_argument("--count", type=int, help="stop after N messages")
     tap.add_argument("--duration", type=float, help="stop after S seconds")
     tap.add_argument("--timeout", type=float, help="fail if no message comes for S seconds")

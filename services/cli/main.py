@@ -15,12 +15,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import logging
 import sys
 from pathlib import Path
-
-import yaml
 
 from kagami.runtime.errors import KagamiError
 from kagami.runtime.logs import setup_logging
@@ -157,7 +154,9 @@ def cmd_up(args) -> int:
     if table and log_dir is None:  # the live table owns the terminal: service logs go to files
         log_dir = graph.root / "out" / "logs"
     default_source = graph.services["capture"].options.get("source") if "capture" in graph.services else None
-    title = f"kagami up: {', '.join(services)}" + (f" on {source or default_source}" if (source or default_source) else "")
+    title = f"kagami up: {', '.join(services)}"
+    if source or default_source:
+        title += f" on {source or default_source}"
     if overrides.get("capture", {}).get("scenario"):
         title += f" ({overrides['capture']['scenario']})"
     live = _live_view_address(graph, services, overrides)

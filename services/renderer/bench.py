@@ -7,7 +7,8 @@ teapot).
 (colour and depth), poses set per frame, pyrender's PBR shader.  *kagami* is
 :class:`~kagami.renderer.core.RoomRenderer` (instanced avatar pieces, the static room drawn once per
 viewpoint, the Lambert shader of :mod:`kagami.renderer.shading`); *+jpeg* adds the encoding the
-service publishes; *pbr* is kagami with pyrender's shader, whose picture equals bare's.  Blocks of frames alternate between the two so a busy machine slows both alike.
+service publishes; *pbr* is kagami with pyrender's shader, whose picture equals bare's.  Blocks of
+frames alternate between the two so a busy machine slows both alike.
 """
 from __future__ import annotations
 

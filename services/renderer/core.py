@@ -59,7 +59,8 @@ class RoomRenderer:
         self.pool = MeshPool(pr, self.scene)
         self.avatar = Avatar(self.pool, model)
         self.parts = SceneParts(self.pool)
-        self._room_node = self.scene.add(pr.Mesh.from_trimesh(_room_mesh(), smooth=False), name="room") if room else None
+        self._room_node = (self.scene.add(pr.Mesh.from_trimesh(_room_mesh(), smooth=False), name="room")
+                           if room else None)
         self._room_layer: tuple[np.ndarray, np.ndarray] | None = None   # (RGB, depth) of the room alone
         self._cam_node = self.scene.add(gl_camera(pr, camera), pose=gl_pose(camera))
         key_light = np.eye(4)

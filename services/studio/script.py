@@ -28,10 +28,8 @@ import logging
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from kagami.runtime.errors import ConfigError
-from kagami.runtime.paths import config_dir
 
 log = logging.getLogger(__name__)
 

@@ -219,7 +219,8 @@ class LateJoinerNode(FakeNode):
 @pytest.mark.parametrize("rate", ["max", None])
 def test_first_tick_is_resent_until_the_sinks_have_it(rate):
     node = LateJoinerNode(join_after=6)   # the first tick (2 frames + truth) and one re-send are lost
-    c = ServiceContext.for_test(options={"loop": False, "rate": rate, "resend_s": 0.0}, rig=small_rig(), defaults=OPTIONS,
+    c = ServiceContext.for_test(options={"loop": False, "rate": rate, "resend_s": 0.0}, rig=small_rig(),
+                                defaults=OPTIONS,
                                 sink_families=["skeleton"])
     service.run(node, c, studio_factory=FakeStudio)
     seqs = [m.seq for m in node.on("frames/cam0")]

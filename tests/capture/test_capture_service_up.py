@@ -23,7 +23,8 @@ def pipeline(tmp_path: Path, delay_s: float) -> Path:
     """capture -> a slow stand-in sink, on free-ish ports (other runs may use the default ones)."""
     base = random.Random(os.getpid()).randrange(20000, 40000, 10)
     doc = {
-        "cameras": str(HERE.parents[1] / "config" / "cameras" / "studio.yaml"), "bind_host": "127.0.0.1", "heartbeat_s": 0.5,
+        "cameras": str(HERE.parents[1] / "config" / "cameras" / "studio.yaml"), "bind_host": "127.0.0.1",
+        "heartbeat_s": 0.5,
         "services": {
             "capture": {"module": "kagami.capture.service", "host": "127.0.0.1", "status_port": base,
                         "outputs": {"frames": {"port": base + 1, "per_camera": True, "hwm": 8},

@@ -44,7 +44,8 @@ class Browser:
         give_up = time.monotonic() + timeout
         while time.monotonic() < give_up:
             try:
-                targets = json.loads(urllib.request.urlopen(f"http://127.0.0.1:{self.port}/json/list", timeout=2).read())
+                listing = urllib.request.urlopen(f"http://127.0.0.1:{self.port}/json/list", timeout=2)
+                targets = json.loads(listing.read())
                 pages = [t for t in targets if t.get("type") == "page"]
                 if pages:
                     return pages[0]["webSocketDebuggerUrl"]

@@ -9,7 +9,6 @@ import os
 import signal
 import time
 import urllib.request
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -60,8 +59,10 @@ def test_live_view_in_chromium_while_the_pipeline_runs(tmp_path):
 
         _wait(page_up, 90, "the live view's page", up)
         browser = Browser(url)
-        _wait(lambda: (browser.evaluate("window.kagami ? kagami.room.frames : 0") or 0) >= 3, 90, "three room pictures in the browser", up)
-        _wait(lambda: all((browser.evaluate(f"(kagami.cameras.{c} || {{}}).blobs") or 0) >= 1 for c in ("cam0", "cam1")),
+        _wait(lambda: (browser.evaluate("window.kagami ? kagami.room.frames : 0") or 0) >= 3, 90,
+              "three room pictures in the browser", up)
+        _wait(lambda: all((browser.evaluate(f"(kagami.cameras.{c} || {{}}).blobs") or 0) >= 1
+                          for c in ("cam0", "cam1")),
               60, "camera pictures with blobs", up)
 
         first = (browser.evaluate("kagami.hash('#room')"), browser.evaluate("kagami.room.frames"))

@@ -2,7 +2,6 @@
 input counted (never fatal), the status panel's "missing" list, and the video file."""
 from __future__ import annotations
 
-import time
 
 import cv2
 import numpy as np
@@ -97,7 +96,8 @@ def test_bad_input_is_counted_and_never_fatal(rig, skeleton):
                      make_message("scene", "scene", bad_scene, seq=1),
                      make_message("frames/cam7", "frame", {"camera": "cam7", "image": np.zeros((4, 4, 3), np.uint8),
                                                            "frame_index": 0}, seq=1),
-                     make_message("frames/cam0", "frame", {"camera": "cam0", "image": np.zeros(5), "frame_index": 0}, seq=2),
+                     make_message("frames/cam0", "frame", {"camera": "cam0", "image": np.zeros(5),
+                                                           "frame_index": 0}, seq=2),
                      make_message("skeleton", "skeleton", skeleton, seq=3)])
     service.run(node, ctx(rig))
     assert node.status.malformed == 4

@@ -44,7 +44,8 @@ def test_non_contiguous_arrays_are_made_contiguous():
     ([b"ticks", msgpack.packb({"seq": 1, "stamp_ns": 1, "trace": []})], "missing envelope"),
     ([b"ticks", msgpack.packb({"schema": "tick", "seq": 1, "stamp_ns": 1, "trace": []})], "'schema' must be"),
     ([b"ticks", msgpack.packb({"schema": {"name": "t", "version": 1}, "seq": -1, "stamp_ns": 1, "trace": []})], "seq"),
-    ([b"ticks", msgpack.packb({"schema": {"name": "t", "version": 1}, "seq": 1, "stamp_ns": 1, "trace": [1]})], "trace"),
+    ([b"ticks", msgpack.packb({"schema": {"name": "t", "version": 1}, "seq": 1, "stamp_ns": 1,
+                               "trace": [1]})], "trace"),
     ([b"\xff\xfe", msgpack.packb({})], "UTF-8"),
 ])
 def test_malformed_frames_raise_message_error(frames, fragment):
