@@ -19,6 +19,7 @@ import numpy as np
 from kagami.runtime.cameras import CameraRig
 from kagami.runtime.errors import KagamiError
 from kagami.runtime.paths import config_dir
+from kagami.runtime.options import parse_assignments
 
 from .evaluate import draw, run_scenario
 from .markers import MarkerDetector
@@ -58,14 +59,7 @@ def _rig(spec: str) -> CameraRig:
 
 
 def _options(pairs: list[str]) -> dict:
-    import yaml
-    out = {}
-    for pair in pairs:
-        key, sep, value = pair.partition("=")
-        if not sep:
-            raise KagamiError(f"--set {pair!r}: expected KEY=VALUE, e.g. --set scale=0.5")
-        out[key.strip()] = yaml.safe_load(value)
-    return out
+    return parse_assignments(pairs, "--set")
 
 
 def marker_ms(images: list[np.ndarray]) -> tuple[float, float]:

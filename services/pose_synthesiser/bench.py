@@ -19,10 +19,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from kagami.runtime.errors import KagamiError
 from kagami.runtime.body import EFFECTORS
+from kagami.runtime.options import parse_assignments
 
 from .fabrik import FabrikSolver
 from .synthesis import PoseSynthesiser
@@ -213,13 +213,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.frames < 0 or args.noise_mm < 0 or args.fps <= 0:
         log.error("--frames and --noise-mm must be >= 0 and --fps > 0")
         return 2
-    options = {"height_m": args.height_m or None}
-    for item in args.option:
-        key, sep, value = item.partition("=")
-        if not sep:
-            log.error("--option %r: give KEY=VALUE, e.g. --option elbow_out=0", item)
-            return 2
-        options[key.strip()] = yaml.safe_load(value)
+    try:
+        options = {"height_m": args.height_m or None, **parse_assignments(args.option, "--option")}
+    except KagamiError as exc:
+        log.error("%s", exc)
+        return 2
     if args.fit_swivel or args.motion:
         return _captured(args, options)
     scenarios = args.scenario or list(SCENARIOS)
