@@ -11,7 +11,6 @@ from __future__ import annotations
 import logging
 import time
 
-from kagami.runtime.options import as_dict
 from kagami.runtime.pacing import TickGate
 
 from .options import Options
@@ -53,7 +52,7 @@ def run(node, ctx, **factories) -> None:
     """
     opts: Options = ctx.options
     factories.setdefault("sleep", lambda s: node.sleep_until(time.monotonic() + s))
-    source: FrameSource = open_source(opts.source, as_dict(opts), rig=ctx.rig, **factories)
+    source: FrameSource = open_source(opts.source, opts, rig=ctx.rig, **factories)
     gate = TickGate(node, ctx.sink_families, opts.rate, source.fps, source.live, opts.flow)
     log.info("capture: %s, %d camera(s) %s, %s", opts.source, len(source.rig),
              ", ".join(source.rig.names), gate.describe())

@@ -155,47 +155,45 @@ def parse_devices(arg: str) -> list[int | str]:
     return devices
 
 
-def open_source(spec: str, options: dict, rig: CameraRig | None = None, **factories) -> FrameSource:
+def open_source(spec: str, options, rig: CameraRig | None = None, **factories) -> FrameSource:
     """Build the source a ``--source`` spec names.
 
     Args:
-        spec: ``synthetic``, ``camera:<ids>`` or ``video:<dir>``.
-        options: the capture options (``scenario``, ``seed``, ``fps``, ``loop``, ``cameras``,
-            ``verify``, ``reconnect_min_s``, ``reconnect_max_s``, ``rate``).
-        rig: the rig the launcher resolved (used when ``options["cameras"]`` is not given).
+        spec: ``synthetic``, ``camera:<ids>``, ``video:<dir>`` or ``mcap:<file>``.
+        options: the capture :class:`~kagami.capture.options.Options` (a plain dict of some of its
+            fields is resolved into one first, checked and converted).
+        rig: the rig the launcher resolved (used when ``options.cameras`` is not given).
         factories: ``studio_factory`` / ``capture_factory`` / ``sleep`` / ``clock`` for tests.
     Raises:
         ConfigError, SourceError, CalibrationError naming what is wrong and the fix.
     """
+    from kagami.runtime.options import resolve
+
+    from .options import Options
+
+    opts = options if isinstance(options, Options) else resolve("capture", Options, options, where="the caller")
     kind, arg = parse_source(spec)
-    cameras = options.get("cameras")
-    if cameras:
-        rig = CameraRig.load(Path(cameras))
+    if opts.cameras:
+        rig = CameraRig.load(Path(opts.cameras))
     if kind == "video":
         from kagami.capture.video import VideoFolderSource
-        return VideoFolderSource(arg, rig=rig if cameras else None, loop=bool(options.get("loop")),
-                                 verify=bool(options.get("verify", True)),
-                                 capture_factory=factories.get("capture_factory"))
+        return VideoFolderSource(arg, rig=rig if opts.cameras else None, loop=bool(opts.loop),
+                                 verify=opts.verify, capture_factory=factories.get("capture_factory"))
     if kind == "mcap":  # a recording (kagami record): its frames and its cameras
         from kagami.capture.mcap_source import McapSource
-        return McapSource(arg, rig=rig if cameras else None, loop=bool(options.get("loop")))
+        return McapSource(arg, rig=rig if opts.cameras else None, loop=bool(opts.loop))
     if rig is None:
         raise ConfigError(f"--source {spec}: no camera calibration; give --cameras <cameras.yaml> "
                           "(the cameras are matched to the devices by order)")
     if kind == "synthetic":
-        return SyntheticSource(rig, scenario=str(options.get("scenario", "tea")),
-                               seed=int(options.get("seed", 0)), fps=float(options.get("fps", 30.0)),
-                               loop=options.get("loop") is not False,  # the studio loops unless told not to
+        return SyntheticSource(rig, scenario=opts.scenario, seed=opts.seed, fps=opts.fps,
+                               loop=opts.loop is not False,  # the studio loops unless told not to
                                studio_factory=factories.get("studio_factory"),
-                               height_m=options.get("performer_height_m"),
-                               noise=options.get("noise", True) is not False,
-                               motion=options.get("motion"), place=options.get("place"),
-                               enter_s=float(options.get("enter_s") or 0.0))
+                               height_m=opts.performer_height_m, noise=opts.noise,
+                               motion=opts.motion, place=opts.place, enter_s=opts.enter_s)
     from kagami.capture.camera import CameraSource
-    rate = options.get("rate")
     return CameraSource(parse_devices(arg), rig,
-                        fps=float(rate) if isinstance(rate, (int, float)) else None,
+                        fps=opts.rate if isinstance(opts.rate, float) else None,
                         capture_factory=factories.get("capture_factory"),
-                        backoff_min_s=float(options.get("reconnect_min_s", 0.5)),
-                        backoff_max_s=float(options.get("reconnect_max_s", 8.0)),
+                        backoff_min_s=opts.reconnect_min_s, backoff_max_s=opts.reconnect_max_s,
                         sleep=factories.get("sleep"), clock=factories.get("clock"))
