@@ -26,7 +26,9 @@ import numpy as np
 from .background import BackgroundModel
 from .errors import FrameError
 from .markers import MarkerDetector
-from .options import tracker_defaults
+from kagami.runtime.options import resolve
+
+from .options import Options, tracker_defaults
 from .segment import Segmenter
 from .seeding import dominant_skin
 from .skin import SkinModel
@@ -68,26 +70,30 @@ class CameraTracker:
 
     Args:
         camera: its calibration (image size, side of the person's left, face prior).
-        options: keys of :data:`DEFAULTS` (missing ones take the default).
+        options: the tracker's :class:`~kagami.blob_tracker.options.Options`, or a dict of some of
+            its per-camera fields (:data:`DEFAULTS`; missing ones take the default).
         skin: a loaded :class:`SkinModel` (copied per camera), or None to learn it (auto).
     """
 
-    def __init__(self, camera, options: dict | None = None, skin: SkinModel | None = None):
-        o = dict(DEFAULTS)
-        o.update({k: v for k, v in (options or {}).items() if k in DEFAULTS})
+    def __init__(self, camera, options: "Options | dict | None" = None, skin: SkinModel | None = None):
+        if isinstance(options, Options):
+            o = options
+        else:  # a dict of some fields (benches, tests): checked and converted once, here
+            o = resolve("blob-tracker", Options, {k: v for k, v in (options or {}).items() if k in DEFAULTS},
+                        where="the caller")
         self.o = o
         self.camera = camera
-        self.skin = skin.copy() if skin is not None else SkinModel(threshold=float(o["skin_threshold"]))
+        self.skin = skin.copy() if skin is not None else SkinModel(threshold=o.skin_threshold)
         self.auto = skin is None
         self.seeding = "final" if skin is not None else "none"   # none | tentative | final
         self._seeded_at = 0
-        self.background = BackgroundModel(float(o["bg_threshold"]), float(o["bg_rate"]))
-        self.segmenter = Segmenter(self.skin, self.background, float(o["scale"]), float(o["min_area_px"]),
-                                   int(o["max_candidates"]), bool(o["refine"]))
+        self.background = BackgroundModel(o.bg_threshold, o.bg_rate)
+        self.segmenter = Segmenter(self.skin, self.background, o.scale, o.min_area_px,
+                                   o.max_candidates, o.refine)
         self.tracker = LabelTracker(camera.image_size, side_sign(camera), face_prior(camera),
-                                    lost_after=int(o["lost_after"]), lateral=lateral_fn(camera))
-        self.markers = MarkerDetector(o["marker_dictionary"], idle_every=int(o["marker_idle_every"]),
-                                      full_every=int(o["marker_full_every"])) if o["markers"] else None
+                                    lost_after=o.lost_after, lateral=lateral_fn(camera))
+        self.markers = MarkerDetector(o.marker_dictionary, idle_every=o.marker_idle_every,
+                                      full_every=o.marker_full_every) if o.markers else None
         self.keep: np.ndarray | None = None
         self.face_confirmed: int | None = None   # frame a second view last agreed on the face track
         self._prior_keep: np.ndarray | None = None   # reduced-res disc at a searched face prior
@@ -168,7 +174,7 @@ class CameraTracker:
         if self.auto and self.seeding != "final":
             self._auto_seed(seg, blobs)
             return
-        every = int(self.o["refresh_every"])
+        every = self.o.refresh_every
         if not self.skin.seeded or every <= 0 or self.frames % every:
             return
         self._refresh(seg, blobs)
@@ -182,7 +188,7 @@ class CameraTracker:
         single = k_face >= 0 and blobs["face"] is not None and not blobs["face"]["merged_with"]
         confirmed = not self.require_confirm or (self.face_confirmed is not None
                                                  and self.frames - self.face_confirmed <= 5)
-        if single and confirmed and face.frames_tracked >= int(self.o["seed_after"]):
+        if single and confirmed and face.frames_tracked >= self.o.seed_after:
             comp = cv2.compare(seg.labels, int(seg.candidates[k_face].index), cv2.CMP_EQ)
             centre = (face.pos - shift) * s
             r = np.sqrt(face.area / np.pi) * s
@@ -268,7 +274,7 @@ class CameraTracker:
         mask = np.isin(seg.labels, good).astype(np.uint8) * 255
         mask = cv2.erode(mask, _K5)
         scene = cv2.bitwise_not(cv2.dilate(mask, _K5, iterations=2))
-        rate = float(self.o["refresh_rate"])
+        rate = self.o.refresh_rate
         self.skin.update(seg.small, mask, scene, rate_skin=rate, rate_scene=rate / 2)
 
 

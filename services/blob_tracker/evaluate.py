@@ -101,8 +101,8 @@ def run_scenario(studio, rig, scenario: str, frames=None, options: dict | None =
         shots_at: frame indices at which to keep (camera, image, blobs) for pictures.
     """
     trackers = {cam.name: CameraTracker(cam, dict(options or {}, markers=False)) for cam in rig}
-    agree = HandAgreement() if next(iter(trackers.values())).o["agree_hands"] else None
-    search = FaceSearch(rig, every=int(next(iter(trackers.values())).o["face_search_every"]))
+    agree = HandAgreement() if next(iter(trackers.values())).o.agree_hands else None
+    search = FaceSearch(rig, every=next(iter(trackers.values())).o.face_search_every)
     stats = {lab: LabelStats() for lab in LABELS}
     t_ms, b_ms = [], []
     stage = {k: [] for k in ("segment", "track", "update")}
@@ -117,7 +117,7 @@ def run_scenario(studio, rig, scenario: str, frames=None, options: dict | None =
                         for lab in LABELS], float)
         for name, img in fr.images.items():
             tr = trackers[name]
-            if tr.o["share_skin"] and tr.seeding != "final":
+            if tr.o.share_skin and tr.seeding != "final":
                 share_skin(trackers)
             t0 = time.perf_counter()
             out = tr.step(img)

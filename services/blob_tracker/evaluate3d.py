@@ -78,8 +78,8 @@ def run_chain(source, rig, frames=None, options: dict | None = None, fps: float 
     opts = dict(options or {}, markers=False)
     trackers = {cam.name: CameraTracker(cam, opts) for cam in rig}
     first = next(iter(trackers.values()))
-    agree = HandAgreement() if first.o["agree_hands"] else None
-    search = FaceSearch(rig, every=int(first.o["face_search_every"]))
+    agree = HandAgreement() if first.o.agree_hands else None
+    search = FaceSearch(rig, every=first.o.face_search_every)
     core = EffectorsCore(rig, motion_gate=GATE_DEFAULTS if gate else None)
     zero = {lab: 0 for lab in EFFECTORS}
     st = ChainStats(dict(zero), dict(zero), dict(zero), {lab: [] for lab in EFFECTORS},
@@ -90,7 +90,7 @@ def run_chain(source, rig, frames=None, options: dict | None = None, fps: float 
         views = {}
         for name, img in fr.images.items():
             tr = trackers[name]
-            if tr.o["share_skin"] and tr.seeding != "final":
+            if tr.o.share_skin and tr.seeding != "final":
                 share_skin(trackers)
             out = tr.step(img)
             if agree is not None:

@@ -1,8 +1,8 @@
 """The blob tracker's typed options (resolved by the runtime from the graph and ``--set``).
 
-The per-camera core (:class:`~kagami.blob_tracker.core.CameraTracker`) takes the tracking fields as
-a plain dict (:data:`~kagami.blob_tracker.core.DEFAULTS`, derived from this class), so benches and
-tests can pass a few overrides; the service shell reads the instance.
+The per-camera core (:class:`~kagami.blob_tracker.core.CameraTracker`) takes the instance; benches
+and tests may give it a dict of a few per-camera fields (:data:`~kagami.blob_tracker.core.DEFAULTS`),
+which it resolves into one, checked and converted.
 """
 from __future__ import annotations
 
@@ -47,10 +47,6 @@ class Options:
             raise ConfigError(f"blob-tracker option scale={self.scale}: must lie in (0, 1]; 0.5 is usual")
         if not 0.0 < self.skin_threshold < 1.0:
             raise ConfigError(f"blob-tracker option skin_threshold={self.skin_threshold}: must lie in (0, 1)")
-
-    def tracker_options(self) -> dict:
-        """The per-camera core's fields as a dict."""
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in SHELL_FIELDS}
 
 
 def tracker_defaults() -> dict:

@@ -52,7 +52,7 @@ class BlobTrackerShell:
             raise ConfigError("blob-tracker needs the camera calibration (ctx.rig): start it with "
                               "--cameras <cameras.yaml> or from `kagami up`")
         self.options = options
-        self.core_options = options.tracker_options()
+        self.core_options = options
         self.rig = rig
         self.skin = load_skin(options.skin_model)
         self.states: dict[str, CameraTracker] = {}
