@@ -172,8 +172,8 @@ class PoseSynthesiser:
         self.estimator = None
         height = opts["height_m"]
         if height is None:
-            self.estimator = skeleton_mod.HeightEstimator(self.base, window_s=float(opts["height_window_s"]),
-                                                          seated=bool(opts["seated"]))
+            self.estimator = skeleton_mod.HeightEstimator(self.base, window_s=opts["height_window_s"],
+                                                          seated=opts["seated"])
             height = self.estimator.height_m
         self._rescale(float(height))
         self.postures = Postures()
@@ -239,7 +239,7 @@ class PoseSynthesiser:
             targets[hand] = target
             target, _ = self._out_of_torso(target, init, frame)
             pins[self.arm[hand][1]] = target                # the relaxer keeps it within reach
-        k = float(self.opts["torso_follows_face"])
+        k = self.options.torso_follows_face
         facing = _unit(np.array([0.0, -1.0, 0.0]) * (1.0 - k) + self.heading * k)
         self.pins = {sk.names[j]: p for j, p in pins.items()}
         res = self.relaxer.solve(init, pins, forward_ref=facing)
