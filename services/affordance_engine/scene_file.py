@@ -17,11 +17,11 @@ import re
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from kagami.runtime.errors import ConfigError
 from kagami.runtime.paths import config_dir
 from kagami.runtime.schemas import errors_for
+from kagami.runtime.yamlfile import load_yaml
 
 #: the value each affordance type publishes (what ``graspable.requires`` may name)
 VALUES = {"hinged": ("angle_deg",), "turntable": ("angle_deg",), "fillable": ("fill",),
@@ -181,11 +181,7 @@ def load_scene_file(name_or_path: str | Path) -> SceneFile:
     if not path.is_file():
         raise ConfigError(f"{path}: no scene file for {text!r}; scenes: {', '.join(available_scenes())} "
                           f"(add config/scenes/<name>.yaml)")
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise ConfigError(f"{path}: not a readable YAML scene file: {exc}") from exc
-    return parse_scene(doc, source=str(path))
+    return parse_scene(load_yaml(path, "the scene file"), source=str(path))
 
 
 __all__ = ["SceneFile", "load_scene_file", "parse_scene", "scene_path", "available_scenes"]

@@ -25,12 +25,12 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-import yaml
 
 from kagami.runtime.errors import ConfigError, MessageError
 
 from kagami.runtime import body as skeleton_mod
 from kagami.runtime.options import resolve as resolve_options
+from kagami.runtime.yamlfile import load_yaml
 from . import swivel as swivel_mod
 from .fitting import Fitter
 from .postures import HANDS, Postures
@@ -81,10 +81,7 @@ def _skeleton_path(path: str | None) -> Path:
 def _synthesis_settings(path: str | None) -> dict:
     """The skeleton file's ``synthesis`` section (the additions beyond the paper), checked."""
     file = _skeleton_path(path)
-    try:
-        doc = yaml.safe_load(file.read_text()) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise ConfigError(f"{file}: cannot read the skeleton ({exc}); check the file exists and is YAML") from exc
+    doc = load_yaml(file, "the skeleton")
     sec = doc.get("synthesis") or {}
     out = {"swivel": bool(sec.get("swivel", False)), "continuity": bool(sec.get("continuity", False)),
            "swivel_follow": float(sec.get("swivel_follow", 1.0)), "swivel_model": None}

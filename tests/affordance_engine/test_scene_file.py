@@ -88,5 +88,5 @@ def test_missing_and_unreadable_files_are_named(tmp_path):
         load_scene_file("karaoke")
     bad = tmp_path / "bad.yaml"
     bad.write_text("objects: [unclosed")
-    with pytest.raises(ConfigError, match="bad.yaml: not a readable YAML"):
+    with pytest.raises(ConfigError, match="bad.yaml, line 1 column 19: the scene file is not valid YAML"):
         load_scene_file(str(bad))
