@@ -46,9 +46,8 @@ def run(node, ctx) -> None:
     timeout_ns = int(ctx.options.targets_timeout_s * 1e9)
     last_targets_ns = None
     for msg in node.messages():
-        if msg.family == "targets":
-            last_targets_ns = msg.stamp_ns
-        elif last_targets_ns is not None and 0 <= msg.stamp_ns - last_targets_ns <= timeout_ns:
+        if msg.family != "targets" and last_targets_ns is not None \
+                and 0 <= msg.stamp_ns - last_targets_ns <= timeout_ns:
             node.count("effectors_superseded")
             continue
         try:
@@ -56,6 +55,8 @@ def run(node, ctx) -> None:
         except KagamiError as exc:
             node.report_error("malformed", f"{msg.topic} seq {msg.seq}: {exc}")
             continue
+        if msg.family == "targets":  # only a good targets message supersedes the effectors
+            last_targets_ns = msg.stamp_ns
         for problem in core.problems:
             node.count("bad_postures")
             log.warning("%s seq %d: %s", msg.topic, msg.seq, problem)

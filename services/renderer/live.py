@@ -118,10 +118,16 @@ class LiveView:
             if now - self.seen.get(f"blobs/{cam}", -1e9) > self.opts.idle_s:
                 self._show_camera(cam, msg.seq)          # no tracker: show the image bare
         elif msg.family == "blobs":
+            if not isinstance(msg.body.get("blobs"), dict):
+                self.report("malformed", f"{msg.topic} seq {msg.seq}: blobs must be a map label -> blob or null")
+                return
             self.blobs[cam] = msg
             self.overlays[cam].remember(msg.seq, msg.body)
             self._show_camera(cam, msg.seq)
         else:
+            if not isinstance(msg.body.get("markers"), list):
+                self.report("malformed", f"{msg.topic} seq {msg.seq}: markers must be a list of {{id, corners}}")
+                return
             self.markers[cam] = msg
 
     def _show_camera(self, cam: str, seq: int) -> None:

@@ -77,6 +77,13 @@ def test_effectors_resume_when_targets_stop():
     assert [m.seq for m in out] == [0, 40]
 
 
+def test_a_malformed_targets_message_does_not_silence_the_effectors():
+    bad = make_message("targets", "targets", {"points": "nowhere"}, seq=1, stamp_ns=T0 + 33_333_333)
+    node = run([effectors(0), bad, effectors(1), effectors(2)])
+    assert [m.seq for m in node.on("skeleton")] == [0, 1, 2]
+    assert node.status.malformed == 1 and node.status.counters.get("effectors_superseded", 0) == 0
+
+
 def test_malformed_messages_are_counted_and_skipped():
     bad = make_message("effectors", "effectors", {"points": [1, 2, 3]}, seq=1, stamp_ns=T0 + 1)
     worse = make_message("effectors", "effectors", "not a map", seq=2, stamp_ns=T0 + 2)

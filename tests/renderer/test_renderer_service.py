@@ -98,9 +98,11 @@ def test_bad_input_is_counted_and_never_fatal(rig, skeleton):
                                                            "frame_index": 0}, seq=1),
                      make_message("frames/cam0", "frame", {"camera": "cam0", "image": np.zeros(5),
                                                            "frame_index": 0}, seq=2),
+                     make_message("blobs/cam0", "blobs", {"camera": "cam0", "blobs": [1, 2]}, seq=2),
+                     make_message("markers/cam0", "markers", {"camera": "cam0", "markers": "none"}, seq=2),
                      make_message("skeleton", "skeleton", skeleton, seq=3)])
     service.run(node, ctx(rig))
-    assert node.status.malformed == 4
+    assert node.status.malformed == 6
     assert node.status.counters["bad_parts"] == 1
     assert "teapot" in "".join(str(node.status.last_error)) or node.status.last_error
     assert node.on("view")[-1].seq == 3 and node.on("view")[-1].body["avatar"]
