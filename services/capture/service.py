@@ -12,10 +12,9 @@ import logging
 import time
 
 from kagami.runtime.pacing import TickGate
-
-from .options import Options
 from kagami.runtime.rates import RateMeter
 
+from .options import Options
 from .sources import FrameSource, Tick, open_source
 
 log = logging.getLogger(__name__)
@@ -45,11 +44,8 @@ def _forward_stats(node, stats: dict, seen: dict) -> None:
 
 
 def run(node, ctx, **factories) -> None:
-    """Publish the source's ticks until it ends, ``max_frames`` is reached or the node stops.
-
-    ``factories`` (tests only) are passed to :func:`open_source`.
-    Raises the source's KagamiError when it cannot be opened or breaks while reading.
-    """
+    """Publish the source's ticks until it ends, ``max_frames`` is reached or the node stops
+    (``factories``: tests only, for :func:`open_source`). Raises the source's KagamiError."""
     opts: Options = ctx.options
     factories.setdefault("sleep", lambda s: node.sleep_until(time.monotonic() + s))
     source: FrameSource = open_source(opts.source, opts, rig=ctx.rig, **factories)
