@@ -47,34 +47,42 @@ def private_pipeline(folder: Path, offset: int) -> Path:
     return path
 
 
-def run_scene(scene: str, offset: int = 1300, timeout_s: float = 240.0, folder: Path | None = None) -> list[dict]:
-    """One pass of ``scene`` through the whole pipeline: the tapped rows (``{topic, seq, body}``)."""
-    folder = Path(folder or tempfile.mkdtemp(prefix=f"kagami-{scene}-"))
+def tapped_run(name: str, topics: tuple, offset: int, timeout_s: float, folder: Path | None,
+               up_args: tuple, tap_timeout_s: float = 90.0) -> list[dict]:
+    """``kagami up --scenario name --rate max`` on a private copy of the graph (ports moved by
+    ``offset``) until the studio's script ends, with ``kagami tap topics --json`` listening from
+    before the start; the tapped rows (tap's JSON objects), in arrival order.
+
+    Raises:
+        RuntimeError with the tail of ``up``'s output when the script did not run to its end.
+    """
+    folder = Path(folder or tempfile.mkdtemp(prefix=f"kagami-{name}-"))
     pipeline = private_pipeline(folder, offset)
-    out = folder / f"{scene}.jsonl"
+    out = folder / f"{name}.jsonl"
     with open(out, "w") as sink:
-        tap_proc = subprocess.Popen(kagami_cmd("tap", *TOPICS, "--json", "--pipeline", str(pipeline),
-                                               "--timeout", "90"), stdout=sink, stderr=subprocess.DEVNULL,
-                                    start_new_session=True)
+        tap_proc = subprocess.Popen(kagami_cmd("tap", *topics, "--json", "--pipeline", str(pipeline),
+                                               "--timeout", str(int(tap_timeout_s))),
+                                    stdout=sink, stderr=subprocess.DEVNULL, start_new_session=True)
         try:
             time.sleep(1.5)            # the tap connects first, so it misses nothing
-            up = KagamiProcess("up", "--pipeline", str(pipeline), "--scenario", scene, "--rate", "max",
-                               "--set", "capture.loop=false", "--without", "renderer", "--no-table",
-                               "--duration", str(int(timeout_s)))
+            up = KagamiProcess("up", "--pipeline", str(pipeline), "--scenario", name, "--rate", "max",
+                               "--set", "capture.loop=false", "--no-table", "--duration", str(int(timeout_s)),
+                               *up_args)
             code, text = up.wait(timeout_s + 30)
             if code != 0 or "capture reached the end of its source" not in text:
-                raise RuntimeError(f"kagami up --scenario {scene} did not finish its script (exit {code}):\n"
+                raise RuntimeError(f"kagami up --scenario {name} did not finish its script (exit {code}):\n"
                                    + text[-3000:])
             time.sleep(1.0)
         finally:
             tap_proc.terminate()
             tap_proc.wait(10)
-    rows = []
-    for line in out.read_text().splitlines():
-        if line.startswith("{"):
-            r = json.loads(line)
-            rows.append({"topic": r["topic"], "seq": r["seq"], "body": r["body"]})
-    return rows
+    return [json.loads(line) for line in out.read_text().splitlines() if line.startswith("{")]
+
+
+def run_scene(scene: str, offset: int = 1300, timeout_s: float = 240.0, folder: Path | None = None) -> list[dict]:
+    """One pass of ``scene`` through the whole pipeline: the tapped rows (``{topic, seq, body}``)."""
+    rows = tapped_run(scene, TOPICS, offset, timeout_s, folder, ("--without", "renderer"))
+    return [{"topic": r["topic"], "seq": r["seq"], "body": r["body"]} for r in rows]
 
 
 def main(argv: list[str]) -> int:

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 import tempfile
 import time
@@ -31,9 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from kagami.runtime.testing import KagamiProcess, kagami_cmd
 
-from .bench import private_pipeline
+from .bench import tapped_run
 
 TOPICS = ("events", "view")
 
@@ -42,26 +40,9 @@ def run_tour(tour: str = "tour", offset: int = 1700, timeout_s: float = 600.0, f
              extra: tuple = ()) -> list[dict]:
     """One pass of the tour through the whole pipeline: the tapped rows (tap --json)."""
     folder = Path(folder or tempfile.mkdtemp(prefix=f"kagami-{tour}-"))
-    pipeline = private_pipeline(folder, offset)
-    out = folder / f"{tour}.jsonl"
-    with open(out, "w") as sink:
-        tap_proc = subprocess.Popen(kagami_cmd("tap", *TOPICS, "--json", "--pipeline", str(pipeline),
-                                               "--timeout", "120"), stdout=sink, stderr=subprocess.DEVNULL,
-                                    start_new_session=True)
-        try:
-            time.sleep(1.5)            # the tap connects first, so it misses nothing
-            up = KagamiProcess("up", "--pipeline", str(pipeline), "--scenario", tour, "--rate", "max",
-                               "--set", "capture.loop=false", "--set", "renderer.web=false", "--no-table",
-                               "--duration", str(int(timeout_s)), "--log-dir", str(folder / "logs"), *extra)
-            code, text = up.wait(timeout_s + 30)
-            if code != 0 or "capture reached the end of its source" not in text:
-                raise RuntimeError(f"kagami up --scenario {tour} did not finish its script (exit {code}):\n"
-                                   + text[-3000:])
-            time.sleep(1.0)
-        finally:
-            tap_proc.terminate()
-            tap_proc.wait(10)
-    return [json.loads(line) for line in out.read_text().splitlines() if line.startswith("{")]
+    return tapped_run(tour, TOPICS, offset, timeout_s, folder,
+                      ("--set", "renderer.web=false", "--log-dir", str(folder / "logs"), *extra),
+                      tap_timeout_s=120.0)
 
 
 def _sent_ns(row: dict, stage: str) -> int | None:
