@@ -131,14 +131,22 @@ class KagamiProcess:
 
     def kill(self) -> None:
         """SIGTERM (so `kagami up` stops its children and frees their ports), SIGKILL after 8 s."""
-        if self.proc.poll() is None:
-            try:
-                os.killpg(self.proc.pid, signal.SIGTERM)
-                self.proc.wait(timeout=8)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
+        stop_process_group(self.proc, grace_s=8.0)
+
+
+def stop_process_group(proc: subprocess.Popen, grace_s: float) -> None:
+    """Stop a child started with ``start_new_session=True`` and everything it started: SIGTERM to its
+    process group, SIGKILL after ``grace_s`` seconds if it is still there."""
+    if proc.poll() is not None:
+        return
+    try:
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait(timeout=grace_s)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=5)
+    except ProcessLookupError:
+        pass
 
 
 def run_kagami(*args: str, timeout: float = 60, env: dict | None = None) -> tuple[int, str]:

@@ -130,17 +130,7 @@ class Up:
         return self.proc.wait(timeout=timeout)
 
     def kill(self) -> None:
-        import os
-        import signal
-        import subprocess
+        from kagami.runtime.testing import stop_process_group
 
-        if self.proc.poll() is None:
-            try:
-                os.killpg(self.proc.pid, signal.SIGTERM)
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-                self.proc.wait(timeout=5)
-            except ProcessLookupError:
-                pass
+        stop_process_group(self.proc, grace_s=10.0)
         self._out.close()
