@@ -189,31 +189,26 @@ class Node(BaseNode):
 
     # --- publishing -------------------------------------------------------------------------
     def _emit(self, msg: Message) -> None:
-        pub = self._publishers.get(msg.family)
-        if pub is None:
-            raise ConfigError(f"{self.instance} publishes {msg.topic!r}, but its outputs in "
-                              f"config/pipeline.yaml are {sorted(self._publishers)}")
-        try:
-            pub.send(msg)
-        except OversizeError as exc:
-            self._refuse_oversize(exc)
+        self._send(msg.topic, lambda pub: pub.send(msg))
         self._end_work()
         self._heartbeat_if_due()
 
-    def _refuse_oversize(self, exc: OversizeError) -> None:
-        self.count("oversize_dropped")
-        self.report_error("oversize", str(exc))
-
     def _emit_frames(self, topic: str, frames: list) -> None:
-        family = topic.split("/", 1)[0]
-        pub = self._publishers.get(family)
-        if pub is None:
-            raise ConfigError(f"{self.instance} publishes {topic!r}, but its outputs are {sorted(self._publishers)}")
-        try:
-            pub.send_frames(frames)
-        except OversizeError as exc:
-            self._refuse_oversize(exc)
+        self._send(topic, lambda pub: pub.send_frames(frames))
         self._heartbeat_if_due()
+
+    def _send(self, topic: str, send: Callable) -> None:
+        """``send(publisher)`` on the publisher of ``topic``'s family; an oversize message is
+        refused by it and counted (``oversize_dropped``), never sent."""
+        pub = self._publishers.get(topic.split("/", 1)[0])
+        if pub is None:
+            raise ConfigError(f"{self.instance} publishes {topic!r}, but its outputs in "
+                              f"config/pipeline.yaml are {sorted(self._publishers)}")
+        try:
+            send(pub)
+        except OversizeError as exc:
+            self.count("oversize_dropped")
+            self.report_error("oversize", str(exc))
 
     def heartbeat(self) -> None:
         if self._status_pub is not None:
