@@ -44,7 +44,8 @@ STABLE_AFTER_S = 10.0
 TERM_GRACE_S = 3.0
 STARTUP_GRACE_S = 20.0  # importing OpenCV/pyrender on a busy machine can take this long
 FATAL_EXIT = 2
-OBSERVER_WAIT_S = 5.0  # how long the stages wait for an observer's (the recorder's) first heartbeat
+OBSERVER_WAIT_S = 30.0  # how long the stages wait for an observer's (the recorder's) first heartbeat:
+#   a busy machine takes seconds to import it, and what the stages send before it listens is lost
 
 
 try:  # loaded here, once: nothing may dlopen in the child between fork and exec
@@ -260,6 +261,10 @@ class Supervisor:
                 break
             for c in observers:
                 self._reap(c)  # a recorder that cannot start (bad path, full disk) stops the run here
+        silent = [c.name for c in observers if c.name not in self.heartbeats]
+        if silent and not self._stop_requested:
+            log.warning("%s sent no heartbeat within %.0f s; starting the stages anyway, so what they "
+                        "send before it listens is not recorded", ", ".join(silent), OBSERVER_WAIT_S)
         for c in self.children:
             if c not in observers and not self._stop_requested:
                 self._start(c)

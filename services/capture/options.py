@@ -22,12 +22,11 @@ class Options:
     enter_s: float = 0.0                    # synthetic studio: the performer enters after this (s)
     cameras: str | None = None              # cameras.yaml overriding ctx.rig (required for camera:<ids>)
     max_frames: int | None = None           # stop after this many ticks
-    flow_window: int = 1                    # rate max: ticks in flight ahead of the sinks (1 = lossless
-                                            #   through `latest` inputs; more only if every input is `queue`)
-    flow_timeout_s: float = 2.0             # rate max: give up waiting for the sinks after this (s)
-    start_wait_s: float = 10.0              # with sinks: re-send the first tick until they report it (s)
-    resend_s: float = 0.5                   #   ... every this many seconds
-    end_wait_s: float = 5.0                 # at the end: wait this long for the last seq at the sinks (s)
+    flow_window: int = FlowSettings.window              # rate max: ticks in flight ahead of the sinks
+    flow_timeout_s: float = FlowSettings.timeout_s      # rate max: give up waiting for the sinks (s)
+    start_wait_s: float = FlowSettings.start_wait_s     # with sinks: re-send the first tick until they report it (s)
+    resend_s: float = FlowSettings.resend_s             #   ... every this many seconds
+    end_wait_s: float = FlowSettings.end_wait_s         # at the end: wait this long for the last seq (s)
     verify: bool = True                     # video: decode every file at open to find truncation early
     reconnect_min_s: float = 0.5            # camera: first reconnect delay (s)
     reconnect_max_s: float = 8.0            # camera: reconnect delay cap (s)

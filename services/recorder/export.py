@@ -98,21 +98,29 @@ def export_table(rec: Recording, fmt: str, out: Path, topics: list[str], show) -
 def export_bvh(rec: Recording, out: Path, show) -> int:
     topics = rec.require(["skeleton"])
     bar = _progress(rec.counts[topics[0]], "export", show)
-    poses, stamps, height = [], [], None
+    poses, stamps, heights = [], [], []
     skeleton = body_mod.load()
     for i, r in enumerate(rec.records(topics), 1):
         msg = r.message()
         poses.append(skeleton.pose_array(msg.body["joints"]))
         stamps.append(msg.stamp_ns)
-        height = msg.body.get("height_m", height)
+        if msg.body.get("height_m"):
+            heights.append(float(msg.body["height_m"]))
         if bar:
             bar.update(i)
     if bar:
         bar.close()
     if not poses:
         raise RecordingReadError(f"{rec.path}: the skeleton topic holds no message")
-    if height:
-        skeleton = skeleton.scaled(float(height))
+    if heights:
+        # BVH holds one skeleton: the last height (settled once the estimate froze)
+        skeleton = skeleton.scaled(heights[-1])
+        settling = sum(1 for h in heights if abs(h - heights[-1]) > 1e-9)
+        if settling:
+            log.warning("%s: the avatar's height changed during the recording (%.3f-%.3f m); the BVH "
+                        "draws every frame at the last one, %.3f m, so %d earlier frames are off by up to "
+                        "%.1f cm (give pose-synthesiser.height_m to fix the height)", rec.path, min(heights),
+                        max(heights), heights[-1], settling, 100 * (max(heights) - min(heights)))
     dt = float(np.median(np.diff(stamps))) / 1e9 if len(stamps) > 1 else 1 / 30
     write_bvh(out, poses, dt if dt > 0 else 1 / 30, skeleton)
     return len(poses)

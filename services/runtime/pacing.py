@@ -39,6 +39,7 @@ from .errors import ConfigError
 log = logging.getLogger(__name__)
 
 POLL_S = 0.002  # how often a waiting source looks at the sinks' progress (seconds)
+HANDSHAKE_REMIND_S = 10.0  # how often a source still waiting for the first tick says so (seconds)
 
 
 def parse_rate(value) -> float | str | None:
@@ -90,8 +91,10 @@ class FlowSettings:
 
     window: int = 1              # rate max: ticks in flight ahead of the sinks (1 = lossless through
                                  #   `latest` inputs; more only if every input is `queue`)
-    timeout_s: float = 2.0       # rate max: give up waiting for the sinks after this (seconds), count a stall
-    start_wait_s: float = 10.0   # re-send the first tick until the sinks report it, this long (seconds)
+    timeout_s: float = 5.0       # rate max: give up waiting for the sinks after this (seconds), count a stall
+    start_wait_s: float = 60.0   # re-send the first tick until the sinks report it, this long (seconds):
+                                 #   stages start together, and a busy machine takes many seconds to
+                                 #   import them; giving up early drops ticks at a lossless rate max
     resend_s: float = 0.5        #   ... every this many seconds
     end_wait_s: float = 5.0      # at the end: wait this long for the last seq to reach the sinks (seconds)
 
@@ -187,12 +190,17 @@ class TickGate:
     def _handshake(self, seq: int, resend: Callable[[], None]) -> bool:
         """Re-send the first tick until the sinks report it (True), or timeout/stop (False).
         A stage may see the first tick twice when it is merely slow to start."""
-        now = time.monotonic()
+        start = now = time.monotonic()
         give_up, resend_at = now + self.settings.start_wait_s, now + self.settings.resend_s
+        remind_at = now + HANDSHAKE_REMIND_S
         while self.flow.done_seq() < seq:
             now = time.monotonic()
             if now >= give_up or not self.node.running:
                 return False
+            if now >= remind_at:
+                log.info("waiting for the last stages (%s) to report the first tick: %.0f s of %.0f s",
+                         ", ".join(self.families), now - start, self.settings.start_wait_s)
+                remind_at = now + HANDSHAKE_REMIND_S
             if now >= resend_at:
                 resend()
                 self.node.count("first_tick_resends")

@@ -100,7 +100,12 @@ def test_replayed_frames_give_the_recorded_skeleton(kagami, pipeline, tmp_path):
     root = bvhio.readAsHierarchy(str(bvh))
     names = load_skeleton().names
     seqs = sorted(recorded)
-    for frame in (len(seqs) // 2, len(seqs) - 1):  # once the avatar's height is settled (first ~2 s)
+    # BVH holds one skeleton, at the last height: the frames drawn at that height come back exactly
+    # (the height estimate settles over the first 2 s of stamps; how many ticks that is depends on
+    # the machine's speed at rate max)
+    final = recorded[seqs[-1]]["height_m"]
+    settled = [i for i, s in enumerate(seqs) if recorded[s]["height_m"] == final]
+    for frame in (settled[len(settled) // 2], settled[-1]):
         root.loadPose(frame)
         got = {j.Name: np.array(j.PositionWorld) / 100.0 for j, *_ in root.layout()}
         for n in names:
