@@ -5,7 +5,9 @@ from __future__ import annotations
 import asyncio
 import base64
 import json
+import os
 import shutil
+import signal
 import socket
 import subprocess
 import tempfile
@@ -30,11 +32,11 @@ class Browser:
 
     def __init__(self, url: str, width: int = 1400, height: int = 1100):
         self.port = free_port()
-        self.profile = tempfile.TemporaryDirectory(prefix="kagami-chromium-")
+        self.profile = tempfile.mkdtemp(prefix="kagami-chromium-")  # removed by close()
         self.proc = subprocess.Popen(
             [chromium_path(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
              "--no-first-run", "--hide-scrollbars", f"--remote-debugging-port={self.port}",
-             "--remote-allow-origins=*", f"--user-data-dir={self.profile.name}",
+             "--remote-allow-origins=*", f"--user-data-dir={self.profile}",
              f"--window-size={width},{height}", url],
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
         self.ws_url = self._page_socket(timeout=30.0)
@@ -79,9 +81,27 @@ class Browser:
         return base64.b64decode(asyncio.run(self._call("Page.captureScreenshot", {"format": "png"}))["data"])
 
     def close(self) -> None:
-        self.proc.terminate()
-        try:
-            self.proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-        self.profile.cleanup()
+        """Stop chromium and every process it started (they write into the profile while they
+        live), then remove the profile."""
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            try:
+                os.killpg(self.proc.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                self.proc.wait(timeout=5)
+                break
+            except subprocess.TimeoutExpired:
+                continue
+        give_up = time.monotonic() + 5.0
+        while True:  # a helper process that outlived the browser may still be writing for a moment
+            try:
+                shutil.rmtree(self.profile)
+                break
+            except FileNotFoundError:
+                break
+            except OSError:
+                if time.monotonic() > give_up:
+                    shutil.rmtree(self.profile, ignore_errors=True)
+                    break
+                time.sleep(0.2)

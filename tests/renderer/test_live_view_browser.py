@@ -103,11 +103,13 @@ def test_live_view_in_chromium_while_the_pipeline_runs(tmp_path):
         assert code == 0, out
         assert cv2.imread(str(snap)).shape == (480, 640, 3)
     finally:
-        if browser is not None:
-            browser.close()
-        if up.proc.poll() is None:
-            os.killpg(up.proc.pid, signal.SIGINT)
-        code, out = up.wait(30)
+        try:
+            if browser is not None:
+                browser.close()
+        finally:  # the pipeline stops even when the browser did not close cleanly
+            if up.proc.poll() is None:
+                os.killpg(up.proc.pid, signal.SIGINT)
+            code, out = up.wait(30)
     assert code == 0, out
     assert "live view is at " + url in out
     cap = cv2.VideoCapture(str(video))
