@@ -22,12 +22,12 @@ import logging
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from kagami.runtime.body import HANDS
 from kagami.runtime.errors import ConfigError
 from kagami.runtime.paths import config_dir
 from kagami.runtime.schemas import errors_for
+from kagami.runtime.yamlfile import load_yaml
 
 from .geometry import HandHistory, quat_from_matrix, rot_axis
 
@@ -75,10 +75,7 @@ def selector_path() -> Path:
 def load_selector(path: str | Path | None = None) -> SelectorSpec:
     """Load and check the selector file; ConfigError naming the file and the field."""
     path = Path(path) if path else selector_path()
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise ConfigError(f"{path}: not a readable selector file: {exc}") from exc
+    doc = load_yaml(path, "the selector file")
     problems = errors_for("selector_file", doc)
     if problems:
         raise ConfigError(f"{path}: bad selector file: " + "; ".join(problems[:4])
