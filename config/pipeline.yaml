@@ -8,6 +8,7 @@
 #
 # A service with no per-tick output read by nobody (the renderer) ends the pipeline; the families
 # `sink_families()` finds are what a source's `rate: max` flow control follows.
+# `nice: N` (0-19) runs a service's processes at that CPU niceness: higher yields the CPU to the others.
 # Per-camera families publish `<family>/<camera>` (e.g. frames/cam0). A service with
 # `replicas: per_camera` runs one process per camera; replica k binds port + 100*k.
 # Environment overrides (compose, several hosts):

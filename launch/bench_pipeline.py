@@ -11,6 +11,10 @@ then measures for ``--duration`` seconds:
 - drops per stage (``dropped`` in the heartbeats: latest-wins inputs that were superseded);
 - CPU per service (% of one core, from /proc/<pid>/stat of the pids the heartbeats name).
 
+``--source video`` replaces the synthetic studio's drawing (about 17 ms of CPU a tick, which a real
+camera does not cost) by a Motion-JPEG video folder of the same studio, exported once per rig and
+looped at the configuration's rate: capture then decodes JPEG, as it would from a USB camera.
+
 The baseline is the first configuration (2 × 30 fps, one tracker process): every other row gives
 its p50 and p99 as a ratio to it, measured in the same run; the issue's goals are printed beside.
 ``--plot`` draws the latency histograms and the per-stage cost (:mod:`.bench_pipeline_plot`).
@@ -75,8 +79,10 @@ class Result:
         return int(sum(v for k, v in self.dropped.items() if not k.startswith("renderer")))
 
 
-def write_graph(folder: Path, cameras_file: str, replicas: str, port_offset: int) -> Path:
-    """config/pipeline.yaml copied with its own ports, this rig, and the tracker's replicas."""
+def write_graph(folder: Path, cameras_file: str, replicas: str, port_offset: int,
+                renderer_nice: int | None = None) -> Path:
+    """config/pipeline.yaml copied with its own ports, this rig, the tracker's replicas (and the
+    renderer's niceness, when given)."""
     doc = yaml.safe_load((config_dir() / "pipeline.yaml").read_text())
     doc["cameras"] = str(config_dir() / "cameras" / cameras_file)
     for svc in doc["services"].values():
@@ -89,6 +95,8 @@ def write_graph(folder: Path, cameras_file: str, replicas: str, port_offset: int
         except KagamiError:
             pass
     doc["services"]["blob-tracker"]["replicas"] = replicas
+    if renderer_nice is not None and "renderer" in doc["services"]:
+        doc["services"]["renderer"]["nice"] = renderer_nice
     path = folder / "pipeline.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path
@@ -151,10 +159,23 @@ def _hops(rows: list) -> dict:
     return hops
 
 
+def export_video(folder: Path, cameras_file: str, seconds: float = 12.0) -> Path:
+    """A Motion-JPEG video folder of the studio's tea scene seen by ``cameras_file``'s rig (made once)."""
+    out = folder / f"video-{Path(cameras_file).stem}"
+    if not (out / "cameras.yaml").is_file():
+        log.info("exporting %.0f s of the studio through %s as Motion JPEG (once)", seconds, cameras_file)
+        code = subprocess.call([sys.executable, "-m", "kagami.cli.main", "studio", "export", "-o", str(out),
+                                "--cameras", str(config_dir() / "cameras" / cameras_file), "--codec", "mjpg",
+                                "--seconds", f"{seconds:g}", "--force"], stdout=subprocess.DEVNULL)
+        if code != 0:
+            raise KagamiError(f"bench pipeline: the studio export into {out} failed (exit {code})")
+    return out
+
+
 def measure(config: str, duration_s: float, warmup_s: float, port_offset: int, without: str | None,
-            folder: Path) -> Result:
+            folder: Path, source: str = "studio", renderer_nice: int | None = None) -> Result:
     cameras_file, fps, replicas = CONFIGS[config]
-    path = write_graph(folder, cameras_file, replicas, port_offset)
+    path = write_graph(folder, cameras_file, replicas, port_offset, renderer_nice)
     graph = Graph.load(path)
     from kagami.runtime.cameras import CameraRig
 
@@ -164,6 +185,8 @@ def measure(config: str, duration_s: float, warmup_s: float, port_offset: int, w
             "--set", f"capture.rate={fps:g}", "--duration", str(warmup_s + duration_s + 120)]
     if without:
         argv += ["--without", without]
+    if source == "video":
+        argv += ["--source", f"video:{export_video(folder, cameras_file)}", "--loop"]
     logfile = open(folder / f"up-{config.replace('/', '-')}.log", "w")
     up = subprocess.Popen(argv, stdout=logfile, stderr=subprocess.STDOUT, start_new_session=True)
     try:
@@ -235,6 +258,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--duration", type=float, default=20.0, help="measured seconds per configuration")
     p.add_argument("--warmup", type=float, default=6.0, help="seconds after the first skeleton before measuring")
     p.add_argument("--without", help="services not to run (passed to kagami up --without), e.g. renderer")
+    p.add_argument("--source", choices=("studio", "video"), default="studio",
+                   help="studio: the synthetic studio draws every frame; video: a Motion-JPEG export of it, "
+                        "decoded as from a USB camera")
+    p.add_argument("--renderer-nice", type=int, help="the renderer's CPU niceness 0-19 (default: the graph's "
+                   "`nice:`): how much it yields the CPU to the stages before it")
     p.add_argument("--port-offset", type=int, default=12500, help="added to every port of the graph copy")
     p.add_argument("--plot", help="write the latency histograms and per-stage cost to this PNG")
     p.add_argument("--json", help="write every figure (and each skeleton's latency) to this JSON file")
@@ -248,7 +276,8 @@ def main(argv: list[str] | None = None) -> int:
         for k, config in enumerate(configs):
             log.info("[%d/%d] %s: starting kagami up, then %.0f s warm-up and %.0f s measured",
                      k + 1, len(configs), config, args.warmup, args.duration)
-            results.append(measure(config, args.duration, args.warmup, args.port_offset, args.without, Path(tmp)))
+            results.append(measure(config, args.duration, args.warmup, args.port_offset, args.without, Path(tmp),
+                                   args.source, args.renderer_nice))
             r = results[-1]
             log.info("[%d/%d] %s: p50 %.1f ms, p99 %.1f ms, %.1f skeletons/s", k + 1, len(configs), config,
                      r.pct(50), r.pct(99), r.skeletons / r.seconds)

@@ -53,6 +53,7 @@ class ServiceSpec:
     options: dict
     replicas: str = "single"  # single | per_camera
     role: str = "stage"  # stage | observer (reads every family, queued; ends no pipeline: the recorder)
+    nice: int = 0  # CPU niceness of its processes (0..19; the renderer yields the CPU to the stages)
 
     @property
     def observer(self) -> bool:
@@ -105,7 +106,8 @@ class Graph:
                 inputs={f: InputSpec(f, (i or {}).get("policy", "latest"))
                         for f, i in (s.get("inputs") or {}).items()},
                 options=dict(s.get("options") or {}),
-                replicas=s.get("replicas", "single"), role=s.get("role", "stage"))
+                replicas=s.get("replicas", "single"), role=s.get("role", "stage"),
+                nice=int(s.get("nice", 0)))
         self._publisher_of: dict[str, ServiceSpec] = {}
         for spec in self.services.values():
             for family in spec.outputs:

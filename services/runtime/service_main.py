@@ -57,6 +57,8 @@ def resolve_rig(graph: Graph, cameras_path: str | None) -> tuple[CameraRig, Path
 def build(args) -> tuple[Node, ServiceContext, object]:
     graph = Graph.load(args.pipeline)
     spec = graph.service(args.service)
+    if spec.nice > os.nice(0):
+        os.nice(spec.nice - os.nice(0))  # `nice:` in the graph; inherited by the threads it starts
     use_security(graph.security_for(spec.name))  # its own key pair (CurveZMQ on), max_message_bytes
     module = load_service_module(spec.module)
     rig, rig_path = resolve_rig(graph, args.cameras)

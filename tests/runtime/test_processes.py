@@ -282,3 +282,24 @@ def test_a_service_continued_before_liveness_recovers_by_itself(kagami, beats, t
     back = wait_for(lambda: (b := beats.latest.get("echo")) and b["_t"] > silent_since + 0.5 and b,
                     timeout=10, what="echo to beat again")
     assert back["pid"] == first["pid"] and back["restarts"] == 0
+
+
+def _niceness(pid: int) -> int:
+    """The niceness of a process (field 19 of /proc/<pid>/stat)."""
+    stat = Path(f"/proc/{pid}/stat").read_text()
+    return int(stat.rsplit(")", 1)[1].split()[16])
+
+
+def test_a_service_runs_at_the_niceness_the_graph_gives_it(kagami, beats, tmp_path):
+    """`nice:` in the graph: that service yields the CPU (the renderer does, so a busy machine slows
+    the picture, not the pipeline); the others keep the normal priority."""
+    flag, path = _pipeline_with_liveness(tmp_path, 10.0)
+    text = Path(path).read_text().replace("    module: toy_echo\n", "    module: toy_echo\n    nice: 7\n")
+    Path(path).write_text(text)
+    up = kagami("up", flag, path, "--duration", "30", "--no-table")
+    echo = wait_for(lambda: beats.latest.get("echo"), timeout=20, what="echo heartbeat")
+    ticker = wait_for(lambda: beats.latest.get("ticker"), timeout=20, what="ticker heartbeat")
+    assert _niceness(echo["pid"]) == max(7, os.nice(0))
+    assert _niceness(ticker["pid"]) == os.nice(0)
+    up.proc.send_signal(signal.SIGTERM)
+    up.wait(15)
