@@ -61,3 +61,6 @@ synthesis:
   swivel_model: [[0.8127, 0.1101], [0.1549, 0.05679], [0.7083, 0.1317], [0.04722, 0.00684], [-0.2759, -0.4063], [-0.6914, -0.6036], [-0.09333, -0.04465], [0.2351, 0.2639], [-0.08648, 0.0388], [-0.5165, -0.04845], [-0.3513, -0.5608]]
   continuity: false     # the swivel angle moves from the previous frame's by swivel_follow per frame
   swivel_follow: 0.8
+  reach: false          # a shoulder turns about the neck toward a hand beyond reach_fraction of its arm
+  reach_fraction: 0.98  # (chosen on the tuning clips; 0.96 and 0.995 did no better there)
+  reach_max_deg: 20     # at most this far from where the rigid torso puts the shoulder

@@ -24,14 +24,14 @@ from pathlib import Path
 import numpy as np
 
 from .fabrik import FabrikSolver
-from .synthesis import PoseSynthesiser
+from .synthesis import SWITCHES, PoseSynthesiser
 
 log = logging.getLogger(__name__)
 
 ELBOWS = ("left_elbow", "right_elbow")
 SHOULDERS = ("left_shoulder", "right_shoulder")
-PAPER = {"swivel": False, "continuity": False}
-OURS = {"swivel": True, "continuity": True}
+PAPER = {k: False for k in SWITCHES}
+OURS = {k: True for k in SWITCHES}
 SOLVERS = ("paper", "ours", "fabrik")
 FACE_Z_M = 1.15            # with --source tracker the clip's median face height, m (the studio's desk view)
 

@@ -11,7 +11,8 @@ Every link ``(i, j)`` of rest length ``r_ij`` is a stiff spring.  One sweep:
    a solid body (its joints re-placed rigidly each sweep, hinged at the pinned pelvis or hanging
    from the head, its yaw drawn toward the way the user faces, ``facing_stiffness``); the torso
    as a solid the elbows and free hands cannot enter; an elbow that does not bend backwards nor
-   fold straight across the body;
+   fold straight across the body; beyond the paper (config/skeleton.yaml ``synthesis``), the elbow at
+   the swivel model's angle and a shoulder turned about the neck toward a hand beyond reach;
 4. pinned joints (the measured ones) keep their measurement: their inverse mass is zero.
 
 Sweeps repeat until the pose has settled (the largest joint motion of a sweep is under
@@ -66,6 +67,10 @@ class RelaxParams:
         hand is pinned is placed each sweep at the model's angle about the shoulder-hand line.
     swivel_follow: motion continuity, (0, 1]: the fraction by which the swivel angle moves from the
         previous frame's toward the model's each frame (1: no smoothing).
+    reach_fraction: the clavicle (beyond the paper; None: off).  A pinned hand farther from its
+        shoulder than this fraction of the arm's length turns the shoulder about the neck toward it
+        (a person reaching far moves the shoulder, not only the arm), by at most ``reach_max_rad``
+        from where the rigid torso puts it; the neck-shoulder link keeps its length.
     """
 
     max_iterations: int = 200
@@ -85,6 +90,8 @@ class RelaxParams:
     final_projection: bool = True
     swivel_model: tuple | None = None
     swivel_follow: float = 1.0
+    reach_fraction: float | None = None
+    reach_max_rad: float = 0.35
 
 
 @dataclasses.dataclass
@@ -315,6 +322,37 @@ class Relaxer:
                 Q[e] = E
                 phis[e] = phi
 
+    def _reach(self, Q, pinned) -> None:
+        """Each shoulder of a pinned hand beyond ``reach_fraction`` of its arm turned about the neck
+        toward the hand (a few projected steps on the sphere the neck-shoulder link allows), at most
+        ``reach_max_rad`` from the rigid torso's shoulder."""
+        f, cap = self.p.reach_fraction, math.cos(self.p.reach_max_rad)
+        N = Q[self._neck]
+        for s, _, h, l1, l2, _ in self.arms:
+            if not pinned[h]:
+                continue
+            S0, H = Q[s], Q[h]
+            c0 = _sub(S0, N)
+            lc = math.sqrt(_dot(c0, c0))
+            if lc < 1e-9:
+                continue
+            u0 = (c0[0] / lc, c0[1] / lc, c0[2] / lc)
+            reach, S = f * (l1 + l2), S0
+            for _ in range(3):
+                v = _sub(H, S)
+                d = math.sqrt(_dot(v, v))
+                if d <= reach:
+                    break
+                c = _norm(_sub(S, N))
+                k = (d - reach) / d
+                step = _perp((v[0] * k, v[1] * k, v[2] * k), c)
+                u = _norm(_sub(_comb(S, (1.0, step)), N))
+                if _dot(u, u0) < cap:                   # no farther than reach_max_rad: the edge of that cone
+                    w = _norm(_perp(u, u0))
+                    u = _comb((0.0, 0.0, 0.0), (cap, u0), (math.sqrt(1.0 - cap * cap), w))
+                S = _comb(N, (lc, u))
+            Q[s] = S
+
     def _clamp_reach(self, Q, pinned) -> None:
         """A pinned hand its arm cannot reach from the (placed) shoulder — too far, or too close to
         fold onto — is moved to the nearest point the arm reaches on the shoulder -> hand line: the
@@ -373,6 +411,8 @@ class Relaxer:
             s_idx = s_pos = None
         D, r = self.D, self.r
         frame = self._place_torso(Q, fwd, p.facing_stiffness, pinned)
+        if p.reach_fraction is not None:
+            self._reach(Q, pinned)
         self._clamp_reach(Q, pinned)
         P = np.array(Q)
         grav = self._elbow_gravity(grav0, frame, free_l)     # the body turns little within a frame
@@ -393,6 +433,8 @@ class Relaxer:
             P += G @ (d * ((length - r) / np.maximum(length, 1e-12))[:, None])
             Q = P.tolist()
             frame = self._place_torso(Q, fwd, p.facing_stiffness, pinned)
+            if p.reach_fraction is not None:
+                self._reach(Q, pinned)
             self._collide_torso(Q, frame, free_l)
             self._elbow_hinge(Q, frame, free_l)
             if p.swivel_model is not None:
@@ -416,7 +458,11 @@ class Relaxer:
         if not np.isfinite(P).all():
             P = np.where(np.isfinite(P), P, self.sk.rest)
         Q = P.tolist()
-        frame = self._place_torso(Q, fwd, 0.0, pinned)
+        if self.p.reach_fraction is None:
+            frame = self._place_torso(Q, fwd, 0.0, pinned)
+        else:              # the turned shoulders are not the torso's yaw: place it by the facing, reach again
+            frame = self._place_torso(Q, fwd, self.p.facing_stiffness, pinned)
+            self._reach(Q, pinned)
         for s, e, h, l1, l2, sign in self.arms:
             S, E, H = Q[s], Q[e], Q[h]
             v = _sub(H, S)

@@ -60,6 +60,7 @@ class Options:
     # beyond the paper (issue 15); None: as config/skeleton.yaml's `synthesis` section says
     swivel: bool | None = None         # elbows at the swivel-angle model's angle about the shoulder-hand line
     continuity: bool | None = None     # the swivel angle moves smoothly from frame to frame
+    reach: bool | None = None          # a shoulder turns (about the neck) toward a hand beyond its arm's reach
 
     def __post_init__(self):
         if not (0.0 < self.stiffness <= 1.0 and self.max_iterations >= 1 and self.tolerance_m > 0
@@ -69,6 +70,7 @@ class Options:
 
 
 DEFAULTS = {f.name: f.default for f in dataclasses.fields(Options)}
+SWITCHES = ("swivel", "continuity", "reach")   # the additions beyond the paper (skeleton.yaml `synthesis`)
 
 
 def _skeleton_path(path: str | None) -> Path:
@@ -83,8 +85,10 @@ def _synthesis_settings(path: str | None) -> dict:
     file = _skeleton_path(path)
     doc = load_yaml(file, "the skeleton")
     sec = doc.get("synthesis") or {}
-    out = {"swivel": bool(sec.get("swivel", False)), "continuity": bool(sec.get("continuity", False)),
-           "swivel_follow": float(sec.get("swivel_follow", 1.0)), "swivel_model": None}
+    out = {k: bool(sec.get(k, False)) for k in SWITCHES}
+    out.update(swivel_follow=float(sec.get("swivel_follow", 1.0)), swivel_model=None,
+               reach_fraction=float(sec.get("reach_fraction", 0.98)),
+               reach_max_deg=float(sec.get("reach_max_deg", 20.0)))
     model = sec.get("swivel_model")
     if model is not None:
         try:
@@ -98,6 +102,8 @@ def _synthesis_settings(path: str | None) -> dict:
     elif out["swivel"]:
         raise ConfigError(f"{file}: synthesis.swivel is on but synthesis.swivel_model is missing; "
                           "fit one with kagami bench pose --fit-swivel CLIP")
+    if not (0.5 <= out["reach_fraction"] <= 1.0 and 0.0 <= out["reach_max_deg"] <= 90.0):
+        raise ConfigError(f"{file}: synthesis.reach_fraction must be in [0.5, 1] and reach_max_deg in [0, 90]")
     if not 0.0 < out["swivel_follow"] <= 1.0:
         raise ConfigError(f"{file}: synthesis.swivel_follow must be in (0, 1], got {out['swivel_follow']}")
     return out
@@ -154,7 +160,7 @@ class PoseSynthesiser:
         path = opts["skeleton"]
         self.synthesis = _synthesis_settings(path)
         on = {k: (self.synthesis.get(k, False) if opts[k] is None else opts[k])
-              for k in ("swivel", "continuity")}
+              for k in SWITCHES}
         self.features = on
         if on["swivel"] and self.synthesis["swivel_model"] is None:
             raise ConfigError("pose-synthesiser: swivel is on but the skeleton file has no synthesis.swivel_model; "
@@ -164,7 +170,9 @@ class PoseSynthesiser:
                                   time_cap_s=opts["time_cap_s"], elbow_out=opts["elbow_out"],
                                   elbow_back=opts["elbow_back"],
                                   swivel_model=self.synthesis["swivel_model"] if on["swivel"] else None,
-                                  swivel_follow=self.synthesis["swivel_follow"] if on["continuity"] else 1.0)
+                                  swivel_follow=self.synthesis["swivel_follow"] if on["continuity"] else 1.0,
+                                  reach_fraction=self.synthesis["reach_fraction"] if on["reach"] else None,
+                                  reach_max_rad=math.radians(self.synthesis["reach_max_deg"]))
         self.base = skeleton if skeleton is not None else skeleton_mod.load(_skeleton_path(path))
         self.estimator = None
         height = opts["height_m"]

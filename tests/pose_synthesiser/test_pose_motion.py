@@ -99,3 +99,35 @@ def test_switches_and_a_bad_model_are_checked(tmp_path):
         PoseSynthesiser({"height_m": 1.7, "skeleton": str(bad)})
     with pytest.raises(ConfigError, match="swivel"):
         PoseSynthesiser({"height_m": 1.7, "swivel": "sideways"})
+
+
+def _solve(pts, **switches):
+    s = PoseSynthesiser({"height_m": 1.7, **switches})
+    for i in range(5):
+        res, _, _ = s.solve(pts, i / 30)
+    return s, res.pose
+
+
+def test_a_hand_beyond_reach_turns_the_shoulder_toward_it():
+    """reach on: a hand 15 cm beyond the arm's length (straight forward at shoulder height) pulls the
+    left shoulder forward, by at most reach_max_deg about the neck; the hand then lands nearer its
+    target, every link exact; a hand within reach leaves the shoulder where the paper has it."""
+    face = np.array([0.0, -0.095, 1.21])
+    far = {"face": face, "left_hand": np.array([0.19, -0.56 - 0.15, 1.05]),
+           "right_hand": np.array([-0.25, -0.35, 0.85])}
+    s, on = _solve(far, reach=True)
+    _, off = _solve(far, reach=False)
+    ix = s.ix
+    ls, rs, lh, neck = ix["left_shoulder"], ix["right_shoulder"], ix["left_hand"], ix["neck"]
+    assert on[ls][1] < off[ls][1] - 0.01                                # toward the hand (-Y)
+    target = far["left_hand"]
+    assert np.linalg.norm(on[lh] - target) < np.linalg.norm(off[lh] - target) - 0.01
+    u, v = on[ls] - on[neck], off[ls] - off[neck]
+    angle = math.degrees(math.acos(np.clip(u @ v / np.linalg.norm(u) / np.linalg.norm(v), -1, 1)))
+    assert 1.0 < angle <= s.synthesis["reach_max_deg"] + 0.5
+    assert np.linalg.norm(on[rs] - off[rs]) < 1e-6                      # the other arm is in reach
+    assert np.abs(s.sk.link_errors(on)).max() <= 1e-3 and np.all(np.isfinite(on))
+    near = {**far, "left_hand": np.array([0.25, -0.35, 0.85])}
+    _, on = _solve(near, reach=True)
+    _, off = _solve(near, reach=False)
+    assert np.abs(on - off).max() < 1e-6

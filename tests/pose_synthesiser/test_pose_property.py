@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from kagami.pose_synthesiser.synthesis import PoseSynthesiser
+from kagami.pose_synthesiser.synthesis import SWITCHES, PoseSynthesiser
 
 FACE = np.array([0.0, -0.095, 1.21])
 coord = st.floats(-1.0, 1.0, allow_nan=False)
@@ -50,7 +50,7 @@ def as_body(pts):
 def test_any_targets_give_a_finite_exact_skeleton(frames, seated, estimate_height, beyond_paper):
     s = PoseSynthesiser({"seated": seated, "height_m": None if estimate_height else 1.7,
                          "max_iterations": 200, "time_cap_s": 0.02,
-                         "swivel": beyond_paper, "continuity": beyond_paper})
+                         **{k: beyond_paper for k in SWITCHES}})
     for i, pts in enumerate(frames):
         out = s.step(as_body(pts), i * 0.2)
         assert out["iterations"] <= 200     # the cap (the time it takes is kagami bench pose's figure)
@@ -68,9 +68,9 @@ def test_any_targets_give_a_finite_exact_skeleton(frames, seated, estimate_heigh
 def test_a_long_random_walk_with_dropouts_stays_exact_and_settles(beyond_paper):
     """1000 frames of fast, jittery hands (about 3 cm a frame), lost hands and NaN: every frame
     finite and exact, and nearly every frame settles well before the cap (the paper's relaxation,
-    and with the swivel model and continuity)."""
+    and with every addition of config/skeleton.yaml's ``synthesis`` on)."""
     rng = np.random.default_rng(1)
-    s = PoseSynthesiser({"swivel": beyond_paper, "continuity": beyond_paper})
+    s = PoseSynthesiser({k: beyond_paper for k in SWITCHES})
     lh, rh, face = np.array([0.25, -0.35, 0.85]), np.array([-0.25, -0.35, 0.85]), FACE.copy()
     its, unsettled = [], 0
     for i in range(1000):
