@@ -33,6 +33,7 @@ from .segment import Segmenter
 from .seeding import dominant_skin
 from .skin import SkinModel
 from .tracker import LABELS, LabelTracker, face_prior, lateral_fn, side_sign
+from .views import working_size
 
 log = logging.getLogger(__name__)
 
@@ -88,7 +89,8 @@ class CameraTracker:
         self.seeding = "final" if skin is not None else "none"   # none | tentative | final
         self._seeded_at = 0
         self.background = BackgroundModel(o.bg_threshold, o.bg_rate)
-        self.segmenter = Segmenter(self.skin, self.background, o.scale, o.min_area_px,
+        self.scale, self.min_area_px = working_size(camera, o.scale, o.min_area_px, o.min_face_px)
+        self.segmenter = Segmenter(self.skin, self.background, self.scale, self.min_area_px,
                                    o.max_candidates, o.refine)
         self.tracker = LabelTracker(camera.image_size, side_sign(camera), face_prior(camera),
                                     lost_after=o.lost_after, lateral=lateral_fn(camera))

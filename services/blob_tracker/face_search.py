@@ -69,7 +69,7 @@ def skin_blobs(tracker, max_blobs: int = 8) -> list[tuple[np.ndarray, float, flo
         order = np.argsort(-stats[1:, cv2.CC_STAT_AREA])[:max_blobs] + 1
         for k in order:
             area = float(stats[k, cv2.CC_STAT_AREA]) * unit * unit
-            if area < tracker.o.min_area_px:
+            if area < tracker.min_area_px:
                 continue
             moving = 0.0
             if fg is not None:

@@ -21,6 +21,7 @@ class Options:
     no_face_warn_s: float = 2.0     # a camera without a face this long (s, capture time) is reported
     scale: float = 0.5              # working resolution of the segmentation (reduced / full)
     min_area_px: float = 120.0      # smallest blob, full-res pixels
+    min_face_px: float = 200.0      # a face at the seat smaller than this (working px): full res, smaller blobs
     max_candidates: int = 6         # largest blobs considered per frame
     refine: bool = True             # full-res centroid refinement inside each blob's box
     bg_threshold: float = 22.0      # background colour distance (grey levels 0..255)

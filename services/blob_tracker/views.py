@@ -38,6 +38,23 @@ def face_prior(camera, face_point=(0.0, -0.12, 1.19), radii=(0.062, 0.082)):
     return uv, area
 
 
+def working_size(camera, scale: float, min_area_px: float, min_face_px: float) -> tuple[float, float]:
+    """(scale, min_area_px) for this camera: the configured ones, unless the calibration says a
+    face at the seat (:func:`face_prior`) would cover fewer than ``min_face_px`` working pixels
+    (a far or low-resolution camera, e.g. a room rig 5 m from the user: a face of 260 px, a hand
+    edge-on of 30-40 px).  Then the segmentation works at full resolution (a reduced image blends a
+    small hand into its surroundings until its colour is no longer skin) and the smallest blob is
+    4 % of that face (a hand seen edge-on there), so the size rule scales with the rig, not with
+    one rig's pixels."""
+    prior = face_prior(camera)
+    if prior is None or min_face_px <= 0:
+        return scale, min_area_px
+    area = float(prior[1])
+    if area * scale * scale >= min_face_px:
+        return scale, min_area_px
+    return 1.0, min(min_area_px, max(8.0, 0.04 * area))
+
+
 def lateral_fn(camera, plane_y: float = -0.3, centre_x: float = 0.0):
     """pixels (K, 2) -> (K,) the person-left coordinate X - ``centre_x`` (metres, +X = the person's
     own left) where each pixel's ray meets the frontal plane ``y = plane_y`` (the working space in
