@@ -10,7 +10,7 @@ import pytest
 from kagami.mocap import load
 from kagami.pose_synthesiser import bench, swivel
 from kagami.pose_synthesiser.bench_motion import evaluate_motion, motion_frames
-from kagami.pose_synthesiser.synthesis import PoseSynthesiser
+from kagami.pose_synthesiser.synthesis import SWITCHES, PoseSynthesiser
 from kagami.runtime.errors import ConfigError
 
 CLIPS = Path(__file__).resolve().parents[1] / "mocap" / "clips"
@@ -88,10 +88,14 @@ def test_fit_swivel_prints_a_model(capsys):
 
 
 def test_switches_and_a_bad_model_are_checked(tmp_path):
-    on = PoseSynthesiser({"height_m": 1.7, "swivel": True, "continuity": True})
-    off = PoseSynthesiser({"height_m": 1.7})
+    on = PoseSynthesiser({"height_m": 1.7, **{k: True for k in SWITCHES}})
+    default = PoseSynthesiser({"height_m": 1.7})
+    paper = PoseSynthesiser({"height_m": 1.7, **{k: False for k in SWITCHES}})
     assert on.params.swivel_model is not None and on.params.swivel_follow < 1.0
-    assert off.params.swivel_model is None and off.params.swivel_follow == 1.0
+    assert on.params.reach_fraction == pytest.approx(0.98)
+    for off in (default, paper):                                      # config/skeleton.yaml: all off
+        assert off.params.swivel_model is None and off.params.swivel_follow == 1.0
+        assert off.params.reach_fraction is None
     text = (Path(__file__).resolve().parents[2] / "config" / "skeleton.yaml").read_text()
     bad = tmp_path / "skeleton.yaml"
     bad.write_text(text.replace("swivel_model: [[", "swivel_model: [[1.0, 2.0, 3.0], ["))
@@ -99,6 +103,9 @@ def test_switches_and_a_bad_model_are_checked(tmp_path):
         PoseSynthesiser({"height_m": 1.7, "skeleton": str(bad)})
     with pytest.raises(ConfigError, match="swivel"):
         PoseSynthesiser({"height_m": 1.7, "swivel": "sideways"})
+    bad.write_text(text.replace("reach_fraction: 0.98", "reach_fraction: 1.5"))
+    with pytest.raises(ConfigError, match="reach_fraction"):
+        PoseSynthesiser({"height_m": 1.7, "skeleton": str(bad)})
 
 
 def _solve(pts, **switches):
