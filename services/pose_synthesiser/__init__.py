@@ -1,7 +1,8 @@
 """kagami.pose_synthesiser: the spring-and-gravity skeleton of paper §2.2 (docs/design.md §1.3).
 
 - :mod:`.skeleton`: config/skeleton.yaml as index arrays, scaling, the user's height estimate;
-- :mod:`.relax`: the relaxation (equations 1 and 2) with its constraints, and the final projection;
+- :mod:`.relax`: the relaxation (equations 1 and 2) with its constraints, and the final projection
+  (beyond the paper, switchable: the swivel model's elbows, shoulders turned toward far hands);
 - :mod:`.synthesis`: one frame: points -> pins (head from the face, holds, reach) -> relax -> body;
 - :mod:`.fitting`: a translation and a quaternion per link, with a consistent twist;
 - :mod:`.postures`: the afforded finger postures;

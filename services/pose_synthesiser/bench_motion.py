@@ -6,8 +6,9 @@ pelvis kept).  Its face point and both palm centres are fed exactly, frame by fr
 
 - ``paper``: the paper's relaxation alone (every addition of config/skeleton.yaml's ``synthesis``
   switched off), warm-started;
-- ``ours``: the relaxation with the additions on (the swivel model and its continuity; options given
-  with ``--option`` still override);
+- ``ours``: the relaxation with every addition on (:data:`~.synthesis.SWITCHES`: the swivel model, its
+  continuity, the shoulder's reach; options given with ``--option`` still override, e.g.
+  ``--option swivel=false --option continuity=false`` for the reach alone);
 - ``fabrik``: FABRIK on the same pins.
 
 Each solver gets the clip's own link lengths (:meth:`kagami.mocap.Motion.skeleton`).  Printed:
