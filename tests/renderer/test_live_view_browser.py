@@ -38,6 +38,21 @@ def _wait(predicate, timeout: float, what: str, up: KagamiProcess):
     raise AssertionError(f"{what} did not happen within {timeout} s")
 
 
+def _open_live_view(url: str, up: KagamiProcess) -> Browser:
+    """Wait for the page, open it in chromium, wait for three room pictures there."""
+    def page_up():
+        try:
+            return urllib.request.urlopen(url, timeout=1).status == 200
+        except OSError:
+            return False
+
+    _wait(page_up, 90, "the live view's page", up)
+    browser = Browser(url)
+    _wait(lambda: (browser.evaluate("window.kagami ? kagami.room.frames : 0") or 0) >= 3, 90,
+          "three room pictures in the browser", up)
+    return browser
+
+
 @pytest.mark.timeout(240)
 def test_live_view_in_chromium_while_the_pipeline_runs(tmp_path):
     if chromium_path() is None:
@@ -51,16 +66,7 @@ def test_live_view_in_chromium_while_the_pipeline_runs(tmp_path):
     url = f"http://127.0.0.1:{web_port}/"
     browser = None
     try:
-        def page_up():
-            try:
-                return urllib.request.urlopen(url, timeout=1).status == 200
-            except OSError:
-                return False
-
-        _wait(page_up, 90, "the live view's page", up)
-        browser = Browser(url)
-        _wait(lambda: (browser.evaluate("window.kagami ? kagami.room.frames : 0") or 0) >= 3, 90,
-              "three room pictures in the browser", up)
+        browser = _open_live_view(url, up)
         _wait(lambda: all((browser.evaluate(f"(kagami.cameras.{c} || {{}}).blobs") or 0) >= 1
                           for c in ("cam0", "cam1")),
               60, "camera pictures with blobs", up)
@@ -114,3 +120,40 @@ def test_live_view_in_chromium_while_the_pipeline_runs(tmp_path):
     assert "live view is at " + url in out
     cap = cv2.VideoCapture(str(video))
     assert cap.isOpened() and cap.get(cv2.CAP_PROP_FRAME_COUNT) > 10, "the run was written to the video"
+
+
+@pytest.mark.timeout(240)
+def test_live_view_latency_with_a_camera_like_source(tmp_path):
+    """The same page fed by a Motion-JPEG video folder (what a USB camera delivers, decoded by
+    capture) instead of the synthetic studio's drawing: the latency a user with real cameras sees is
+    printed beside the studio's (a figure, not asserted: it depends on the machine's load)."""
+    if chromium_path() is None:
+        pytest.skip("chromium is not installed (apt-get install chromium; scripts/setup.sh does it as root)")
+    clip = tmp_path / "clip"
+    code, out = run_kagami("studio", "export", "--scenario", "tea", "--codec", "mjpg", "--seconds", "8",
+                           "-o", str(clip), timeout=180)
+    assert code == 0, out
+    pipeline = shifted_pipeline(tmp_path)
+    web_port = free_port()
+    up = KagamiProcess("up", "--pipeline", str(pipeline), "--no-table", "--duration", "120",
+                       "--source", f"video:{clip}", "--loop", "--set", f"renderer.web_port={web_port}",
+                       "--only", ",".join(SERVICES), "--log-dir", str(tmp_path / "logs"))
+    url = f"http://127.0.0.1:{web_port}/"
+    browser = None
+    try:
+        browser = _open_live_view(url, up)
+        time.sleep(8.0)   # latency samples: the page reports them every second
+        stats = json.loads(urllib.request.urlopen(url + "stats.json", timeout=5).read())
+        room = stats["latency"]["room"]
+        assert room["n"] > 0 and room["p50_ms"] > 0, stats
+        print(f"\nMotion-JPEG source: capture -> browser latency, room picture: p50 {room['p50_ms']:.1f} ms, "
+              f"p90 {room['p90_ms']:.1f} ms over {room['n']} pictures (goal: p50 <= 100 ms)")
+    finally:
+        try:
+            if browser is not None:
+                browser.close()
+        finally:
+            if up.proc.poll() is None:
+                os.killpg(up.proc.pid, signal.SIGINT)
+            code, out = up.wait(30)
+    assert code == 0, out
