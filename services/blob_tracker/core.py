@@ -35,6 +35,8 @@ from .skin import SkinModel
 from .tracker import LABELS, LabelTracker, face_prior, lateral_fn, side_sign
 from .views import working_size
 
+UNCONFIRMED_FRAMES = 30   # a face track no second view confirmed this long is not trusted (face_search)
+
 log = logging.getLogger(__name__)
 
 _K3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
@@ -221,7 +223,9 @@ class CameraTracker:
         if prior is None:
             return False
         face = self.tracker.tracks[0]
-        if self.seeding != "final" and face.pos is not None and np.linalg.norm(face.pos - prior[0]) > np.sqrt(prior[1]):
+        unsure = self.seeding != "final" or (self.face_confirmed is None
+                                              or self.frames - self.face_confirmed > UNCONFIRMED_FRAMES)
+        if unsure and face.pos is not None and np.linalg.norm(face.pos - prior[0]) > np.sqrt(prior[1]):
             face.pos, face.missing, face.area = None, 10**6, 0.0     # it followed something else
         self.tracker.relocate_face(*prior)
         self.centre_body(point)

@@ -21,8 +21,11 @@ The same check confirms a face before a camera learns its final skin model from 
 of two views must meet at a head-sized point and move (some of their pixels off the background,
 ``MIN_MOVING``) (:attr:`CameraTracker.face_confirmed`), so skin-like furniture where the calibration
 expects a face is never learned as the user's skin; a camera whose face track stays unconfirmed for
-``UNCONFIRMED_FRAMES`` keeps searching.  Searches wait for the background model (its first
-frames), since motion is what tells a user from furniture of skin colour.
+``UNCONFIRMED_FRAMES`` keeps searching, before and after its skin model is learned (a user who
+turned away: the face track may have moved to a hand, and a face found elsewhere replaces it).
+Searches wait for the background model (its first frames), since motion is what tells a user from
+furniture of skin colour.  A face is head-sized (``size_range`` from 0.7 of a frontal face): a palm
+facing the camera is about half of one.
 """
 from __future__ import annotations
 
@@ -33,13 +36,13 @@ import cv2
 import numpy as np
 
 from .agreement import ray_gap
+from .core import UNCONFIRMED_FRAMES   # a face track no second view confirms this long is searched past
 from .skin import DARK, permissive_mask
 
 log = logging.getLogger(__name__)
 
 FACE_AREA_M2 = math.pi * 0.062 * 0.082     # the face ellipse seen from the front (config/studio scene)
 MIN_MOVING = 0.04           # share of a blob's pixels off the background: a live face sways, furniture not
-UNCONFIRMED_FRAMES = 30     # a face track no second view confirms this long is searched past
 _K3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
 
 
@@ -81,6 +84,13 @@ def skin_blobs(tracker, max_blobs: int = 8) -> list[tuple[np.ndarray, float, flo
     return out
 
 
+def unconfirmed(tracker) -> bool:
+    """No second view has agreed on this camera's face track for ``UNCONFIRMED_FRAMES``: it may
+    follow a hand (the user turned away and the face went, a hand took its place), so the camera
+    offers all its skin blobs to the search and takes a face found elsewhere."""
+    return tracker.face_confirmed is None or tracker.frames - tracker.face_confirmed > UNCONFIRMED_FRAMES
+
+
 def metric_area(camera, point: np.ndarray, area_px: float) -> tuple[float, float]:
     """(depth m, area m²) of a blob of ``area_px`` pixels at world ``point`` in ``camera``."""
     depth = float(camera.world_to_camera(point[None])[0, 2])
@@ -100,7 +110,7 @@ class FaceSearch:
     """
 
     def __init__(self, rig, every: int = 3, max_gap_m: float = 0.05, z_range=(0.6, 2.2),
-                 size_range=(0.3, 2.5)):
+                 size_range=(0.7, 2.5)):
         self.rig = rig
         self.every = max(1, int(every))
         self.max_gap_m = float(max_gap_m)
@@ -119,8 +129,7 @@ class FaceSearch:
             return None
         face = tr.tracker.tracks[0]
         has_face = not face.lost(tr.tracker.lost_after) and face.pos is not None
-        unsure = tr.auto and tr.seeding != "final" and (
-            tr.face_confirmed is None or tr.frames - tr.face_confirmed > UNCONFIRMED_FRAMES)
+        unsure = len(trackers) >= 2 and unconfirmed(tr)
         search_tick = tick % self.every == 0
         blobs = []                                   # (centroid, area px, moving, is the face track)
         if has_face:
@@ -134,7 +143,7 @@ class FaceSearch:
         self.latest[name] = (tick, blobs)
         self._confirm(name, tick, trackers)
         looking = [n for n, t in trackers.items() if t.tracker.tracks[0].lost(t.tracker.lost_after)
-                   or (t.auto and t.seeding != "final" and t.frames - (t.face_confirmed or 0) > UNCONFIRMED_FRAMES)]
+                   or (len(trackers) >= 2 and unconfirmed(t))]
         if not looking or not search_tick:
             return None
         best = self._best(tick, trackers)

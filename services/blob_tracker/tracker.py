@@ -171,7 +171,9 @@ class LabelTracker:
         if t == FACE:
             ref = face.pos if face.pos is not None else self.prior_uv
             ref_area = face.area if face.area > 0 else self.prior_area
-            d = np.linalg.norm(c - ref, axis=1) / (0.15 * self.w)
+            # within a few face widths of where it was (or is expected): a far camera's small face
+            # is not re-acquired on a hand a metre away (the desk rig's 0.15 w is ~1.5 widths)
+            d = np.linalg.norm(c - ref, axis=1) / min(0.15 * self.w, 2.5 * np.sqrt(ref_area))
             cost = d**2 + (np.log(a / ref_area) / 0.6) ** 2 + 0.5 * (elong - 1.3) ** 2
             return cost + 2.0 * border
         want = 1.0 if t == LEFT else -1.0
