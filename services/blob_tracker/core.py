@@ -24,7 +24,7 @@ import cv2
 import numpy as np
 
 from .background import BackgroundModel
-from .errors import FrameError
+from .errors import FrameError, SkinModelError
 from .markers import MarkerDetector
 from kagami.runtime.options import resolve
 
@@ -200,7 +200,10 @@ class CameraTracker:
                                  1.5 * face.area * s * s)
             if skin is not None:
                 scene = cv2.bitwise_not(cv2.dilate(comp, _K5, iterations=3))
-                self.skin.seed(seg.small, skin, scene)
+                try:
+                    self.skin.seed(seg.small, skin, scene)
+                except SkinModelError:      # a far, small face: too few usable pixels yet
+                    return
                 self.seeding = "final"
                 self._restart_background()
                 log.info("%s: skin model seeded from the face blob at %s (frame %d)", self.camera.name,
@@ -266,7 +269,10 @@ class CameraTracker:
         if skin is None:
             return
         scene = cv2.bitwise_not(cv2.dilate(skin, _K5, iterations=3))
-        self.skin.seed(small, skin, scene)
+        try:
+            self.skin.seed(small, skin, scene)
+        except SkinModelError:              # a small prior (a far camera): too few pixels to learn from
+            return
         self.seeding = "tentative"
         self._seeded_at = self.frames
         log.info("%s: tentative skin model from the colour at the calibrated face position %s",

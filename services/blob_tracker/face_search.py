@@ -24,8 +24,8 @@ expects a face is never learned as the user's skin; a camera whose face track st
 ``UNCONFIRMED_FRAMES`` keeps searching, before and after its skin model is learned (a user who
 turned away: the face track may have moved to a hand, and a face found elsewhere replaces it).
 Searches wait for the background model (its first frames), since motion is what tells a user from
-furniture of skin colour.  A face is head-sized (``size_range`` from 0.7 of a frontal face): a palm
-facing the camera is about half of one.
+furniture of skin colour.  A face found by the search is head-sized (from half a frontal face); two
+views' face tracks, or a blob cut by the image border, count from 0.3 of one.
 """
 from __future__ import annotations
 
@@ -46,16 +46,17 @@ MIN_MOVING = 0.04           # share of a blob's pixels off the background: a liv
 _K3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
 
 
-def skin_blobs(tracker, max_blobs: int = 8) -> list[tuple[np.ndarray, float, float]]:
-    """[(centroid (2,) full-res px, area full-res px, moving 0..1)] of a camera's skin-like blobs in
-    its last frame: its segmentation's candidates once a skin model is final; else the permissive
-    colour rule's components of the reduced image, and those of its moving part (a user who just
-    came in stands out from skin-like furniture that way, even where they touch in the image)."""
+def skin_blobs(tracker, max_blobs: int = 8) -> list[tuple[np.ndarray, float, float, bool]]:
+    """[(centroid (2,) full-res px, area full-res px, moving 0..1, cut by the image border)] of a
+    camera's skin-like blobs in its last frame: its segmentation's candidates once a skin model is
+    final; else the permissive colour rule's components of the reduced image, and those of its
+    moving part (a user who just came in stands out from skin-like furniture that way, even where
+    they touch in the image)."""
     seg = tracker.last_seg
     if seg is None:
         return []
     if tracker.seeding == "final":
-        return [(c.centroid, float(c.area), float(c.moving)) for c in seg.candidates]
+        return [(c.centroid, float(c.area), float(c.moving), bool(c.border)) for c in seg.candidates]
     small = seg.small
     ycc = cv2.cvtColor(small, cv2.COLOR_BGR2YCrCb)
     mask = permissive_mask(ycc)
@@ -80,7 +81,9 @@ def skin_blobs(tracker, max_blobs: int = 8) -> list[tuple[np.ndarray, float, flo
                 comp = cv2.compare(lab[y:y + h, x:x + w], int(k), cv2.CMP_EQ)
                 moving = cv2.countNonZero(cv2.bitwise_and(fg[y:y + h, x:x + w], comp)) / max(
                     1.0, float(stats[k, cv2.CC_STAT_AREA]))
-            out.append((cents[k] * unit + shift, area, moving))
+            x, y, w, h = (int(v) for v in stats[k, :4])
+            cut = x == 0 or y == 0 or x + w == m.shape[1] or y + h == m.shape[0]
+            out.append((cents[k] * unit + shift, area, moving, cut))
     return out
 
 
@@ -106,16 +109,21 @@ class FaceSearch:
         every: ticks between searches while a camera has no face.
         max_gap_m: largest closest distance between the two rays of a face, metres.
         z_range: heights a face may be at, metres above the floor.
-        size_range: accepted ratio of a blob's metric area to :data:`FACE_AREA_M2`.
+        size_range: accepted ratio of a blob's metric area to :data:`FACE_AREA_M2` for a face found
+            by the search (from half a frontal face: less is a hand's palm or a turned face; the
+            studio's palm facing the camera is 0.53 of its face).
+        confirm_min: the smallest ratio that still confirms two views' face tracks (a face half
+            out of view, turning or sliding in is smaller than a frontal one).
     """
 
     def __init__(self, rig, every: int = 3, max_gap_m: float = 0.05, z_range=(0.6, 2.2),
-                 size_range=(0.7, 2.5)):
+                 size_range=(0.5, 2.5), confirm_min: float = 0.3):
         self.rig = rig
         self.every = max(1, int(every))
         self.max_gap_m = float(max_gap_m)
         self.z_range = tuple(float(v) for v in z_range)
         self.size_range = tuple(float(v) for v in size_range)
+        self.confirm_min = float(confirm_min)
         self.latest: dict[str, tuple[int, list]] = {}   # camera -> (tick, blobs offered)
         self.found: np.ndarray | None = None       # the last face point found (world, m)
         self.searches = 0
@@ -131,13 +139,13 @@ class FaceSearch:
         has_face = not face.lost(tr.tracker.lost_after) and face.pos is not None
         unsure = len(trackers) >= 2 and unconfirmed(tr)
         search_tick = tick % self.every == 0
-        blobs = []                                   # (centroid, area px, moving, is the face track)
+        blobs = []                  # (centroid, area px, moving, is the face track, cut by the border)
         if has_face:
             k = tr.tracker.assigned[0]
             moving = float(tr.last_seg.candidates[k].moving) if k >= 0 else 0.0
-            blobs.append((face.pos.copy(), float(face.area), moving, True))
+            blobs.append((face.pos.copy(), float(face.area), moving, True, bool(face.border)))
         if (not has_face or unsure) and search_tick:
-            blobs += [(c, a, m, False) for c, a, m in skin_blobs(tr)]
+            blobs += [(c, a, m, False, cut) for c, a, m, cut in skin_blobs(tr)]
         if not blobs:
             return None
         self.latest[name] = (tick, blobs)
@@ -159,6 +167,7 @@ class FaceSearch:
         """(point, score, names) of every consistent, head-like pair of blobs on ``tick`` of which
         at least one differs from the background (``MIN_MOVING``)."""
         now = [(n, c) for n, (t, c) in self.latest.items() if t == tick and n in trackers]
+        lo = self.confirm_min if faces_only else self.size_range[0]
         out = []
         for a in range(len(now)):
             for b in range(a + 1, len(now)):
@@ -178,10 +187,11 @@ class FaceSearch:
                     if not self.z_range[0] <= X[2] <= self.z_range[1]:
                         continue
                     fit = []
-                    for cam, area in ((cam_a, ca[ia[k]][1]), (cam_b, cb[ib[k]][1])):
-                        depth, m2 = metric_area(cam, X, area)
+                    for cam, blob in ((cam_a, ca[ia[k]]), (cam_b, cb[ib[k]])):
+                        depth, m2 = metric_area(cam, X, blob[1])
                         ratio = m2 / FACE_AREA_M2
-                        if depth <= 0 or not self.size_range[0] <= ratio <= self.size_range[1]:
+                        low = self.confirm_min if blob[4] else lo      # a face cut by the border is smaller
+                        if depth <= 0 or not low <= ratio <= self.size_range[1]:
                             break
                         fit.append(abs(math.log(ratio)))
                     else:

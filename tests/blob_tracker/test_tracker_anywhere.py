@@ -55,4 +55,4 @@ def test_a_performer_entering_2_s_after_the_start_is_tracked():
     for lab in ("face", "left_hand", "right_hand"):
         assert st.label_acc(lab) >= 0.99, lab
         assert st.rms_cm(lab) < 1.5, lab
-    assert st.share("face") >= 0.75       # the 1 s slide-in itself counts (measured 0.81)
+    assert st.share("face") >= 0.75       # the 1 s slide-in itself counts (measured 0.77)

@@ -1,0 +1,45 @@
+"""A far camera (the room rig, 4-5 m from the user): hands of 30-60 px are still found (issue 9).
+
+The working resolution and the smallest blob follow from the calibration (the face at the seat in
+working pixels), not from one rig's pixels: the desk rig keeps its half-resolution segmentation."""
+from pathlib import Path
+
+import pytest
+
+from kagami.blob_tracker.core import CameraTracker
+from kagami.runtime.cameras import CameraRig
+from kagami.runtime.paths import config_dir
+
+CLIPS = Path(__file__).resolve().parents[1] / "mocap" / "clips"
+CMU = f"{CLIPS / 'cmu_playground.asf'}:{CLIPS / 'cmu_playground_excerpt.amc'}"
+
+
+def _rig(name):
+    return CameraRig.load(config_dir() / "cameras" / f"{name}.yaml")
+
+
+def test_the_desk_rig_keeps_half_resolution_and_the_room_rig_works_at_full():
+    desk = CameraTracker(_rig("studio")["cam0"], {"markers": False})
+    room = CameraTracker(_rig("room3")["cam0"], {"markers": False})
+    assert (desk.scale, desk.min_area_px) == (0.5, 120.0)
+    assert room.scale == 1.0 and room.min_area_px < 30          # a hand edge-on there: 30-40 px
+    fixed = CameraTracker(_rig("room3")["cam0"], {"markers": False, "min_face_px": 0})
+    assert (fixed.scale, fixed.min_area_px) == (0.5, 120.0)     # the rule can be switched off
+
+
+@pytest.mark.slow
+def test_captured_motion_in_the_room_rig_has_its_hands_found():
+    """3 s of the CMU playground clip (arms in every direction, the performer turned away: no face
+    to learn the skin from) in the room rig's first two cameras: with the desk rig's sizes no hand
+    was reported (0 %); measured 49 % and 39 % now, never mislabelled."""
+    studio = pytest.importorskip("kagami.studio.studio")
+    from kagami.blob_tracker.evaluate3d import run_chain
+    from kagami.studio.captured import Placement
+    rig = CameraRig(_rig("room3").cameras[:2], "room3 (first 2)")
+    st = studio.Studio(rig, "tea", motion=CMU, place=Placement.parse("0,0.8"))
+    res = run_chain(st, rig)
+    for lab in ("left_hand", "right_hand"):
+        assert res.visible2[lab] > 30, lab
+        assert res.share(lab) >= 0.3, (lab, res.share(lab))
+        assert res.label_acc(lab) >= 0.95, (lab, res.label_acc(lab))
+        assert res.rms_cm(lab) < 1.5, lab
