@@ -12,6 +12,7 @@ import time
 
 from kagami.runtime.body import EFFECTORS
 from kagami.runtime.cameras import CameraRig
+from kagami.runtime.options import parse_assignments
 
 from .evaluate3d import FrameSourceAdapter, run_chain
 
@@ -63,6 +64,7 @@ def main(args, out) -> int:
         st = Studio(rig, (args.scenario or ["tea"])[0], seed=args.seed, motion=args.motion, place=place)
         runs.append((what.split("/")[-1][:28], st, rig))
     n_max = args.frames or min(s.n_frames for _, s, _ in runs)
+    options = parse_assignments(args.set, "--set")      # tracker option overrides (they were ignored here)
     for scen in args.scenario or ["tea"]:
         runs.append((f"{scen} (scripted)", Studio(rig, scen, seed=args.seed), rig))
     print(f"whole chain (tracker -> triangulator core) on {len(rig)} cameras ({rig.source}); goals: "
@@ -73,7 +75,7 @@ def main(args, out) -> int:
     missed = []
     for name, src, r in runs:
         t0 = time.perf_counter()
-        st = run_chain(src, r, frames=range(min(n_max, src.n_frames)))
+        st = run_chain(src, r, frames=range(min(n_max, src.n_frames)), options=options)
         missed += _line(name, st, out)
         print(f"{name:<28} {time.perf_counter() - t0:.0f} s", file=out)
     print("goals met" if not missed else f"goals missed: {', '.join(missed)}", file=out)
