@@ -46,6 +46,8 @@ STARTUP_GRACE_S = 20.0  # importing OpenCV/pyrender on a busy machine can take t
 FATAL_EXIT = 2
 OBSERVER_WAIT_S = 30.0  # how long the stages wait for an observer's (the recorder's) first heartbeat:
 #   a busy machine takes seconds to import it, and what the stages send before it listens is lost
+STAGES_WAIT_S = 60.0  # how long the sources wait for the stages' first heartbeats (a stage that
+#   misses the first frames can stall a rate-max run: see Supervisor._start_all)
 
 
 try:  # loaded here, once: nothing may dlopen in the child between fork and exec
@@ -248,26 +250,40 @@ class Supervisor:
                     log.error("%s (pid %d) could not be killed", c.name, c.proc.pid)
 
     def _start_all(self, sub: Subscriber) -> None:
-        """Start every child: observers (the recorder) first, and the stages once the observers
-        beat (at most OBSERVER_WAIT_S), so that they hear everything the stages publish."""
+        """Start every child in three waves, each once the one before beats: observers (the
+        recorder), so that they hear everything the stages publish; the stages, so that every
+        subscription is in place before the first frame; then the sources (capture).  ZeroMQ drops
+        what a publisher sends before a subscriber has connected (the slow joiner), and a stage
+        that misses the first tick can leave the source's first-tick handshake waiting for a
+        seq that will never come again.  Each wait is at most its limit, then it warns and goes on."""
         observers = [c for c in self.children if c.instance.service.observer]
-        for c in observers:
-            self._start(c)
-        deadline = time.monotonic() + OBSERVER_WAIT_S
-        while observers and time.monotonic() < deadline and not self._stop_requested:
+        sources = [c for c in self.children if c.is_source and c not in observers]
+        stages = [c for c in self.children if c not in observers and c not in sources]
+        for wave, limit, lost in ((observers, OBSERVER_WAIT_S, "what the stages send before it listens "
+                                   "is not recorded"),
+                                  (stages, STAGES_WAIT_S, "the first frames may be lost on the way"),
+                                  (sources, None, "")):
+            if self._stop_requested:
+                return
+            for c in wave:
+                self._start(c)
+            if limit is not None:
+                self._wait_beating(sub, wave, limit, lost)
+
+    def _wait_beating(self, sub: Subscriber, children: list[Child], limit_s: float, lost: str) -> None:
+        """Wait until every one of ``children`` has sent a heartbeat (at most ``limit_s``)."""
+        deadline = time.monotonic() + limit_s
+        while children and time.monotonic() < deadline and not self._stop_requested:
             if sub.wait(0.05):
                 self._read_heartbeats(sub)
-            if all(c.name in self.heartbeats for c in observers):
-                break
-            for c in observers:
-                self._reap(c)  # a recorder that cannot start (bad path, full disk) stops the run here
-        silent = [c.name for c in observers if c.name not in self.heartbeats]
+            if all(c.name in self.heartbeats for c in children):
+                return
+            for c in children:
+                self._reap(c)  # one that cannot start (bad path, full disk) stops the run here
+        silent = [c.name for c in children if c.name not in self.heartbeats]
         if silent and not self._stop_requested:
-            log.warning("%s sent no heartbeat within %.0f s; starting the stages anyway, so what they "
-                        "send before it listens is not recorded", ", ".join(silent), OBSERVER_WAIT_S)
-        for c in self.children:
-            if c not in observers and not self._stop_requested:
-                self._start(c)
+            log.warning("%s sent no heartbeat within %.0f s; going on anyway, so %s", ", ".join(silent),
+                        limit_s, lost)
 
     # --- heartbeats -------------------------------------------------------------------------
     def _read_heartbeats(self, sub: Subscriber) -> None:

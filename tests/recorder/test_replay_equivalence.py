@@ -124,7 +124,7 @@ def test_mcap_source_runs_the_pipeline_on_recorded_frames(kagami, pipeline, tmp_
     assert code == 0, out[-3000:]
     assert "reached the end of its source" in out
     rec = Recording(again)
-    assert sorted(_by_seq(again, "skeleton")) == sorted(_by_seq(first, "frames/cam0"))
+    assert sorted(_by_seq(again, "skeleton")) == sorted(_by_seq(first, "frames/cam0")), out[-6000:]
     original = {m.seq: m for m in (r.message() for r in Recording(first).records(["frames/cam1"]))}
     for r in rec.records(["frames/cam1"]):
         m = r.message()

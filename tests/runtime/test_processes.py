@@ -303,3 +303,17 @@ def test_a_service_runs_at_the_niceness_the_graph_gives_it(kagami, beats, tmp_pa
     assert _niceness(ticker["pid"]) == os.nice(0)
     up.proc.send_signal(signal.SIGTERM)
     up.wait(15)
+
+
+def test_the_sources_start_once_the_stages_beat(kagami, beats, tmp_path):
+    """A stage that takes 3 s to start still hears a short source from its first ticks: `up` starts
+    the sources only once every stage sends heartbeats (ZeroMQ drops what is published before a
+    subscriber has connected; before, the ticker's 100 ticks were over before the echo listened)."""
+    flag, path = _pipeline_with_liveness(tmp_path, 10.0)
+    Path(path).write_text(Path(path).read_text().replace("module: toy_echo", "module: toy_slow_echo"))
+    code, out = run_kagami("up", flag, path, "--set", "ticker.max_ticks=100", "--duration", "60",
+                           "--no-table", timeout=90)
+    assert code == 0, out[-3000:]
+    assert "reached the end of its source" in out
+    echoed = max((b["published"] for b in beats.all if b["instance"] == "echo"), default=0)
+    assert echoed >= 90, f"the echo published {echoed} of the ticker's 100 ticks"
