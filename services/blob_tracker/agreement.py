@@ -10,11 +10,15 @@ meet in the world, the left of A and the right of B do not.
 :class:`HandAgreement` keeps each camera's latest hand reports per tick.  When a camera reports
 both hands cleanly (``source == "blob"``) and another camera did too on the same tick, the two
 pairings are compared by the closest distance between their rays (metres): if the swapped
-pairing is clearly the consistent one for ``confirm`` ticks in a row, the camera whose hand
-labels are the less settled (fewer frames since its hands last shared a blob or were
-re-acquired, :attr:`~kagami.blob_tracker.tracker.Track.settled`) has its hand labels swapped.
-Equal settledness decides nothing (two cameras cannot outvote each other); neither does a pair
-of views where both pairings fit (the hands on one epipolar plane).
+pairing is clearly the consistent one -- its rays meet (within ``meet_m`` summed over the two
+hands: noise gives millimetres, a blob that is not the other view's hand centimetres) and far
+better than the straight pairing -- for ``confirm`` ticks in a row, one of the two cameras has its
+hand labels swapped.  Which one: with three cameras or more, the one the other cameras of that tick
+side against (a view that stays swapped is outvoted, instead of swapping the correct views in turn);
+else the one whose hand labels are the less settled (fewer frames since its hands last shared a
+blob or were re-acquired, :attr:`~kagami.blob_tracker.tracker.Track.settled`).  Two equally
+settled cameras decide nothing (two cameras cannot outvote each other); neither does a pair of
+views where both pairings fit (the hands on one epipolar plane).
 """
 from __future__ import annotations
 
@@ -51,13 +55,14 @@ class HandAgreement:
         min_gap_m: the straight pairing's summed ray gap must exceed this (metres) before a swap is
             considered (below it both pairings may fit).
         ratio: the swapped pairing must be below ``ratio`` x the straight one.
+        meet_m: and its summed ray gap below this (metres).
         confirm: consecutive ticks the swap must be the better pairing.
         min_settled: the camera kept must have held both hands apart this many frames.
     """
 
     def __init__(self, min_gap_m: float = 0.04, ratio: float = 0.35, confirm: int = 3,
-                 min_settled: int = 15):
-        self.min_gap_m, self.ratio = float(min_gap_m), float(ratio)
+                 min_settled: int = 15, meet_m: float = 0.03):
+        self.min_gap_m, self.ratio, self.meet_m = float(min_gap_m), float(ratio), float(meet_m)
         self.confirm, self.min_settled = int(confirm), int(min_settled)
         self.latest: dict[str, tuple[int, np.ndarray]] = {}    # camera -> (tick, (2, 2) hand px)
         self._votes: dict[tuple[str, str], int] = {}
@@ -84,25 +89,20 @@ class HandAgreement:
             if other == name or t_other != tick or other not in trackers:
                 continue
             key = tuple(sorted((name, other)))
-            cam_a, cam_b = trackers[name].camera, trackers[other].camera
-            straight = ray_gap(cam_a, px, cam_b, px_other).sum()
-            crossed = ray_gap(cam_a, px, cam_b, px_other[::-1]).sum()
-            if not (straight > self.min_gap_m and crossed < self.ratio * straight):
+            if self._relation(trackers, name, px, other, px_other) >= 0:
                 self._votes[key] = 0
                 continue
             self._votes[key] = self._votes.get(key, 0) + 1
             if self._votes[key] < self.confirm:
                 continue
             self._votes[key] = 0
-            s_here, s_other = trackers[name].tracker.settled(), trackers[other].tracker.settled()
-            if max(s_here, s_other) < self.min_settled or s_here == s_other:
+            loser, why = self._odd_one(trackers, tick, name, px, other, px_other)
+            if loser is None:
                 continue
-            loser = name if s_here < s_other else other
             trackers[loser].tracker.swap_hands()
             self.swaps += 1
-            log.info("%s: hand labels disagreed with %s (ray gaps %.3f m as labelled, %.3f m swapped); "
-                     "%s's hand labels swapped (settled %d vs %d frames)", name, other, straight,
-                     crossed, loser, min(s_here, s_other), max(s_here, s_other))
+            log.info("%s: hand labels disagreed with %s; %s's hand labels swapped (%s)", name, other,
+                     loser, why)
             if loser == name:
                 blobs["left_hand"], blobs["right_hand"] = blobs["right_hand"], blobs["left_hand"]
                 px = px[::-1].copy()
@@ -112,3 +112,39 @@ class HandAgreement:
                 t_o, p_o = self.latest[other]
                 self.latest[other] = (t_o, p_o[::-1].copy())
         return swapped_here
+
+    def _relation(self, trackers: dict, a: str, px_a: np.ndarray, b: str, px_b: np.ndarray) -> int:
+        """+1: the two cameras' hand labels agree (as labelled, their rays meet within ``meet_m``
+        and swapped they do not); -1: they are swapped (see the class docstring); 0: undecided."""
+        cam_a, cam_b = trackers[a].camera, trackers[b].camera
+        straight = ray_gap(cam_a, px_a, cam_b, px_b).sum()
+        crossed = ray_gap(cam_a, px_a, cam_b, px_b[::-1]).sum()
+        if straight > self.min_gap_m and crossed < min(self.ratio * straight, self.meet_m):
+            return -1
+        if crossed > self.min_gap_m and straight < min(self.ratio * crossed, self.meet_m):
+            return 1
+        return 0
+
+    def _odd_one(self, trackers: dict, tick: int, a: str, px_a: np.ndarray, b: str,
+                 px_b: np.ndarray) -> tuple[str | None, str]:
+        """Which of two disagreeing cameras to correct, and why: the one the other cameras of this
+        tick side against (a majority: two cameras cannot outvote each other, three can), else the
+        less settled one (:attr:`~kagami.blob_tracker.tracker.Track.settled`), else neither."""
+        votes = {a: 0, b: 0}
+        for third, (t3, px3) in self.latest.items():
+            if third in (a, b) or t3 != tick or third not in trackers:
+                continue
+            with_a = self._relation(trackers, third, px3, a, px_a)
+            with_b = self._relation(trackers, third, px3, b, px_b)
+            if with_a > 0 and with_b < 0:
+                votes[b] += 1
+            elif with_b > 0 and with_a < 0:
+                votes[a] += 1
+        if votes[a] != votes[b]:
+            loser = a if votes[a] > votes[b] else b
+            return loser, f"{max(votes.values())} other view(s) agree with {a if loser == b else b}"
+        s_a, s_b = trackers[a].tracker.settled(), trackers[b].tracker.settled()
+        if max(s_a, s_b) < self.min_settled or s_a == s_b:
+            return None, ""
+        loser = a if s_a < s_b else b
+        return loser, f"settled {min(s_a, s_b)} vs {max(s_a, s_b)} frames"

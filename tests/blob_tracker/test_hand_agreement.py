@@ -55,3 +55,48 @@ def test_equally_settled_cameras_decide_nothing():
     for tick in range(6):
         agree.check("cam0", tick, _blobs(cams["cam0"]), trackers)
         assert not agree.check("cam2", tick, _blobs(cams["cam2"], swap=True), trackers)
+
+
+def test_a_view_whose_hands_are_not_both_hands_swaps_nobody():
+    """The CMU clip in three room cameras (issue 9): one view had its right-hand label on the face
+    and its left-hand label on the right hand; swapped, its pairing with a correct view came 5 cm
+    short of meeting (0.8 m as labelled), and the correct view was swapped for it.  Rays of one hand
+    meet within millimetres: a pairing that misses by centimetres is not the other view's hands."""
+    cams, trackers = _setup()
+    a, b = cams["cam0"], cams["cam2"]
+    wrong = np.array([HANDS[1], HANDS[0] + [0.0, 0.0, 0.12]])     # the right hand, something else
+    straight = ray_gap(a, a.project(HANDS), b, b.project(wrong)).sum()
+    crossed = ray_gap(a, a.project(HANDS), b, b.project(wrong[::-1])).sum()
+    assert 0.03 < crossed < 0.35 * straight          # what the ratio alone took for a swap
+    for t in trackers["cam2"].tracker.tracks[1:]:
+        t.settled = 200                              # the wrong view is the settled one
+    agree = HandAgreement()
+    left_track = trackers["cam0"].tracker.tracks[1]
+    sent = _blobs(a)
+    for tick in range(6):
+        assert not agree.check("cam0", tick, sent, trackers)
+        rep = {h: {"centroid": p.tolist(), "source": "blob", "confidence": 0.9}
+               for h, p in zip(("left_hand", "right_hand"), b.project(wrong))}
+        agree.check("cam2", tick, {"face": None, **rep}, trackers)
+    assert agree.swaps == 0 and trackers["cam0"].tracker.tracks[1] is left_track
+
+
+def test_with_three_cameras_the_view_the_others_side_against_is_swapped():
+    """The CMU clip in three room cameras (issue 9): one view kept its hands swapped and had held
+    them apart longest, so each correct view it disagreed with was swapped in turn (labels 78 %).
+    A third camera that agrees with one of the two decides, whatever their settledness."""
+    rig = CameraRig.load(config_dir() / "cameras" / "studio3.yaml")
+    trackers = {n: CameraTracker(rig[n], {"markers": False}) for n in ("cam0", "cam1", "cam2")}
+    for t in trackers["cam2"].tracker.tracks[1:]:
+        t.settled = 200                              # the swapped view is the settled one
+    for t in trackers["cam1"].tracker.tracks[1:]:
+        t.settled = 100
+    agree = HandAgreement()
+    left_tracks = {n: tr.tracker.tracks[1] for n, tr in trackers.items()}
+    for tick in range(3):
+        assert not agree.check("cam0", tick, _blobs(rig["cam0"]), trackers)
+        assert not agree.check("cam1", tick, _blobs(rig["cam1"]), trackers)
+        fixed = agree.check("cam2", tick, _blobs(rig["cam2"], swap=True), trackers)
+    assert fixed and agree.swaps == 1
+    kept = [trackers[n].tracker.tracks[1] is left_tracks[n] for n in trackers]
+    assert kept == [True, True, False]               # cam2's tracks exchanged, the others untouched
