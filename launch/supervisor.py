@@ -271,16 +271,19 @@ class Supervisor:
                 self._wait_beating(sub, wave, limit, lost)
 
     def _wait_beating(self, sub: Subscriber, children: list[Child], limit_s: float, lost: str) -> None:
-        """Wait until every one of ``children`` has sent a heartbeat (at most ``limit_s``)."""
+        """Wait until every one of ``children`` still running has sent a heartbeat (at most
+        ``limit_s``); one that died meanwhile is not waited for (the main loop restarts it)."""
         deadline = time.monotonic() + limit_s
-        while children and time.monotonic() < deadline and not self._stop_requested:
+
+        def waiting() -> list[Child]:
+            return [c for c in children if c.state == "running" and c.name not in self.heartbeats]
+
+        while waiting() and time.monotonic() < deadline and not self._stop_requested:
             if sub.wait(0.05):
                 self._read_heartbeats(sub)
-            if all(c.name in self.heartbeats for c in children):
-                return
             for c in children:
                 self._reap(c)  # one that cannot start (bad path, full disk) stops the run here
-        silent = [c.name for c in children if c.name not in self.heartbeats]
+        silent = [c.name for c in waiting()]
         if silent and not self._stop_requested:
             log.warning("%s sent no heartbeat within %.0f s; going on anyway, so %s", ", ".join(silent),
                         limit_s, lost)

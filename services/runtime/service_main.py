@@ -35,6 +35,10 @@ def load_service_module(module_name: str):
     except ModuleNotFoundError as exc:
         raise ConfigError(f"service module {module_name!r} is not installed ({exc}); "
                           "check `module:` in config/pipeline.yaml") from exc
+    except Exception as exc:  # noqa: BLE001 - a module that fails to import (a missing library, ...)
+        raise ConfigError(f"service module {module_name!r} fails to import: {type(exc).__name__}: {exc}; "
+                          "install what it needs (bash scripts/setup.sh) or leave it out with "
+                          "--without") from exc
     spec = getattr(module, "OPTIONS", None)
     if not callable(getattr(module, "run", None)) or not (isinstance(spec, dict) or is_options_class(spec)):
         raise ConfigError(f"{module_name} must define OPTIONS (an options dataclass) and run(node, ctx)")

@@ -317,3 +317,24 @@ def test_the_sources_start_once_the_stages_beat(kagami, beats, tmp_path):
     assert "reached the end of its source" in out
     echoed = max((b["published"] for b in beats.all if b["instance"] == "echo"), default=0)
     assert echoed >= 90, f"the echo published {echoed} of the ticker's 100 ticks"
+
+
+def test_a_stage_that_dies_at_start_does_not_hold_the_sources_back(kagami, tmp_path):
+    """The sources wait for the stages' heartbeats, but not for a stage that has died: it is
+    restarted (and reported) while the pipeline runs, instead of the sources waiting out 60 s."""
+    flag, path = _pipeline_with_liveness(tmp_path, 10.0)
+    Path(path).write_text(Path(path).read_text().replace("module: toy_echo", "module: toy_broken_echo"))
+    code, out = run_kagami("up", flag, path, "--set", "ticker.max_ticks=20", "--duration", "120",
+                           "--no-table", timeout=150)
+    assert "reached the end of its source" in out, out[-3000:]
+    assert "sent no heartbeat" not in out
+    assert "echo died" in out
+
+
+def test_a_stage_whose_module_cannot_be_imported_is_named_before_anything_starts(tmp_path):
+    flag, path = _pipeline_with_liveness(tmp_path, 10.0)
+    Path(path).write_text(Path(path).read_text().replace("module: toy_echo", "module: toy_unimportable"))
+    code, out = run_kagami("up", flag, path, "--duration", "30", "--no-table", timeout=60)
+    assert code == 2, out[-3000:]
+    assert "'toy_unimportable' fails to import: ImportError: libGL.so.1" in out
+    assert "Traceback" not in out and "started ticker" not in out
