@@ -36,6 +36,7 @@ class BaseNode:
         self.instance = instance or service
         self.status = StatusCounters(service, self.instance, restarts)
         self._stop = threading.Event()
+        self._signalled = False  # set by SIGTERM/SIGINT: a plain flag, no lock (see _on_stop_signal)
         self._seq_out: dict[str, int] = {}
         self._busy_since: float | None = None
         self._error_log_counts: dict[str, int] = {}
@@ -43,7 +44,7 @@ class BaseNode:
     # --- lifecycle --------------------------------------------------------------------------
     @property
     def running(self) -> bool:
-        return not self._stop.is_set()
+        return not (self._signalled or self._stop.is_set())
 
     def stop(self) -> None:
         self._stop.set()
@@ -185,7 +186,14 @@ class Node(BaseNode):
         self._next_beat = 0.0
         if install_signals and threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGTERM, signal.SIGINT):
-                signal.signal(sig, lambda *_: self.stop())
+                signal.signal(sig, self._on_stop_signal)
+
+    def _on_stop_signal(self, signum, frame) -> None:
+        """SIGTERM/SIGINT: only a flag.  A handler runs in the main thread between two bytecodes,
+        possibly inside ``Event.wait`` while it holds the event's lock; ``Event.set`` here would
+        wait for that lock forever (a recorder told to stop hung until SIGKILL and lost its index).
+        Every wait of the node is at most ``_STOP_POLL_S``, so the flag is seen within 50 ms."""
+        self._signalled = True
 
     # --- publishing -------------------------------------------------------------------------
     def _emit(self, msg: Message) -> None:
