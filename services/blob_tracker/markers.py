@@ -7,8 +7,13 @@ refinement.  A full-frame search costs 1-2 ms at 640x480 here, so it is rationed
 - while markers are seen, only a region around the last detection (its box grown by ``margin``
   times its size, at least 40 px) is searched; a full-frame search runs every ``full_every`` frames
   anyway, or at once when the region finds fewer markers than before;
-- while none is seen, a full-frame search runs every ``idle_every`` frames (a panel that comes into
-  view is found within that many frames); the frames in between report no markers.
+- while none is seen, a full-frame search runs every ``idle_every`` frames with *one* of the
+  detector's adaptive-threshold window sizes (3, 13 and 23 px by default), the next one each time:
+  a third of the cost of all three, and every size has looked within ``3 * idle_every`` frames (the
+  most it takes to find a panel that comes into view).  Each size alone misses markers the others
+  find (3 px: small, far markers; 13-23 px: near ones), so the region and periodic searches keep all
+  of them, and so does the idle search for ``RECENT_FRAMES`` after a marker was last seen (a far
+  panel's markers come and go from frame to frame); the frames in between report no markers.
 """
 from __future__ import annotations
 
@@ -17,13 +22,16 @@ import numpy as np
 
 from kagami.runtime.errors import ConfigError
 
+RECENT_FRAMES = 30   # a marker seen this recently (frames) is searched for with every window size
+
 
 class MarkerDetector:
     """ArUco detection of one camera.
 
     Args:
         dictionary: an OpenCV predefined dictionary name, e.g. ``DICT_4X4_50`` (config/panel.yaml).
-        idle_every: full-frame search period (frames) while no marker is seen (1 = every frame).
+        idle_every: full-frame search period (frames) while no marker is seen (1 = every frame),
+            each with the next one of the threshold window sizes.
         full_every: full-frame search period while markers are tracked in a region.
         margin: region growth around the last detection, in units of its size.
     """
@@ -36,17 +44,22 @@ class MarkerDetector:
                               "as DICT_4X4_50 (config/panel.yaml)")
         params = cv2.aruco.DetectorParameters()
         params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
-        self.detector = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(code), params)
+        vocabulary = cv2.aruco.getPredefinedDictionary(code)
+        self.detector = cv2.aruco.ArucoDetector(vocabulary, params)
+        self._idle_detectors = [cv2.aruco.ArucoDetector(vocabulary, _one_window(params, size))
+                                for size in _window_sizes(params)]
+        self._idle_turn = 0
+        self._seen_at = -RECENT_FRAMES - 1   # the frame a marker was last found
         self.idle_every = max(1, int(idle_every))
         self.full_every = max(1, int(full_every))
         self.margin = float(margin)
         self._frame = 0
         self._since_full = 0
         self._last: list[dict] = []
-        self.searched = "none"        # what the last call did: none | roi | full (for tests, stats)
+        self.searched = "none"        # what the last call did: none | idle | roi | full (tests, stats)
 
-    def _detect(self, gray: np.ndarray, x0: int = 0, y0: int = 0) -> list[dict]:
-        corners, ids, _ = self.detector.detectMarkers(gray)
+    def _detect(self, gray: np.ndarray, x0: int = 0, y0: int = 0, detector=None) -> list[dict]:
+        corners, ids, _ = (detector or self.detector).detectMarkers(gray)
         out = []
         if ids is not None:
             for c, i in zip(corners, ids.ravel()):
@@ -76,11 +89,41 @@ class MarkerDetector:
             self.searched = "roi"
             if len(found) >= len(self._last):
                 self._last = found
+                self._seen_at = self._frame
                 return found
-        elif not self._last and (self._frame - 1) % self.idle_every:
-            self.searched = "none"
-            return []
-        self._last = self._detect(gray)
+        elif not self._last:
+            if (self._frame - 1) % self.idle_every:
+                self.searched = "none"
+                return []
+            if self._frame - self._seen_at > RECENT_FRAMES:
+                detector = self._idle_detectors[self._idle_turn % len(self._idle_detectors)]
+                self._idle_turn += 1
+                return self._full(gray, detector, "idle")
+        return self._full(gray, self.detector, "full")
+
+    def _full(self, gray: np.ndarray, detector, kind: str) -> list[dict]:
+        self._last = self._detect(gray, detector=detector)
         self._since_full = 0
-        self.searched = "full"
+        self.searched = kind
+        if self._last:
+            self._seen_at = self._frame
         return self._last
+
+
+def _window_sizes(params) -> list[int]:
+    """The adaptive-threshold window sizes (px) ``params`` makes the detector try, in its order."""
+    lo, hi = params.adaptiveThreshWinSizeMin, params.adaptiveThreshWinSizeMax
+    return list(range(lo, hi + 1, max(1, params.adaptiveThreshWinSizeStep)))
+
+
+def _one_window(params, size: int):
+    """A copy of ``params`` that thresholds with the one window ``size`` (px)."""
+    one = cv2.aruco.DetectorParameters()
+    for name in dir(params):
+        if not name.startswith("_") and not callable(getattr(params, name)):
+            try:
+                setattr(one, name, getattr(params, name))
+            except (AttributeError, TypeError):
+                pass
+    one.adaptiveThreshWinSizeMin = one.adaptiveThreshWinSizeMax = int(size)
+    return one

@@ -35,7 +35,8 @@ class Options:
     face_search_every: int = 3      # frames between whole-image face searches while a camera has no face
     lost_after: int = 8             # frames missing before a label is re-acquired from priors
     markers: bool = True            # detect ArUco markers in the same pass
-    marker_idle_every: int = 2      # full-frame marker search period (frames) while none is seen
+    marker_idle_every: int = 2      # full-frame marker search period (frames) while none is seen (one
+    #                                 threshold window each, in turn: a panel is found within 3x this)
     marker_full_every: int = 15     # full-frame search period (frames) while markers are followed
     marker_dictionary: str = "DICT_4X4_50"   # OpenCV ArUco dictionary name
 

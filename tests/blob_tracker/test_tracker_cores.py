@@ -146,6 +146,24 @@ def test_markers_found_with_ids_and_corners():
         MarkerDetector("DICT_NOPE")
 
 
+@pytest.mark.parametrize("side", [12, 140])  # a far panel's marker (found by 3 px windows only), a near one
+@pytest.mark.parametrize("blank", range(6))
+def test_a_marker_coming_into_view_is_found_within_three_idle_searches(side, blank):
+    # idle searches take one threshold window each, in turn: whatever window comes next when the
+    # panel appears, the one that sees it comes within 3 searches (6 frames at idle_every 2)
+    d = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50)
+    empty = np.full((480, 640), 200, np.uint8)
+    panel = empty.copy()
+    panel[200:200 + side, 300:300 + side] = cv2.aruco.generateImageMarker(d, 5, side)
+    panel = cv2.GaussianBlur(panel, (3, 3), 0.7)
+    det = MarkerDetector(idle_every=2)
+    assert all(det.detect(empty) == [] for _ in range(blank))
+    found = [det.detect(panel) for _ in range(6)]
+    first = next((i for i, f in enumerate(found) if f), None)
+    assert first is not None and [m["id"] for m in found[first]] == [5]
+    assert all(f and f[0]["id"] == 5 for f in found[first:])  # then followed in its region
+
+
 @pytest.mark.parametrize("image, what", [
     (np.zeros((480, 640), np.uint8), "shape"),
     (np.zeros((480, 640, 3), np.float32), "dtype"),
