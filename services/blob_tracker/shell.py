@@ -104,7 +104,8 @@ class BlobTrackerShell:
     def _state(self, cam_name: str, camera, seq: int, node) -> CameraTracker:
         state = self.states.get(cam_name)
         last = self.last_seq.get(cam_name)
-        if state is not None and last is not None and not (last < seq <= last + RESTART_GAP):
+        # the same seq again is a source re-sending its first tick (the first-tick handshake)
+        if state is not None and last is not None and not (last <= seq <= last + RESTART_GAP):
             log.info("%s: seq jumped %s -> %s; starting this camera afresh", cam_name, last, seq)
             state = None
         if state is None:

@@ -109,6 +109,7 @@ class ViewJoiner:
         self._last_seen: dict[tuple[str, str], int] = {(c, k): 0 for c in (cameras or ()) for k in kinds}
         self._emitted = 0
         self._last_key: int | None = None
+        self._first_streams: set[tuple[str, str]] = set()   # the (camera, kind) of the first group
         self.counters = {"groups": 0, "complete": 0, "deadline": 0, "superseded": 0,
                          "flush": 0,
                          "late_dropped": 0, "duplicates": 0, "late_streams": 0, "source_restarts": 0}
@@ -156,6 +157,15 @@ class ViewJoiner:
         self.counters["source_restarts"] += 1
         self.pending, self._last_key = [], None
         return True
+
+    def repeats_the_first_group(self, view: View) -> bool:
+        """True for a second view of a stream of the one group that has left so far (a view that
+        missed it is merely late), while nothing newer came (join="seq"): a source re-sending its
+        first tick because a stage after this one started after that group passed (the first-tick
+        handshake, :mod:`kagami.runtime.pacing`).  The joiner drops it as late all the same; the
+        caller may send that group's result again."""
+        return (self.join == "seq" and self._emitted == 1 and not self.pending
+                and view.seq == self._last_key and (view.camera, view.kind) in self._first_streams)
 
     def add(self, view: View, now_ns: int) -> list[Group]:
         """Add one view; returns the groups that left because of it (in capture order)."""
@@ -209,6 +219,8 @@ class ViewJoiner:
             g.late_streams = self._late(g)
             g.late_views = sorted({c for c, k in g.late_streams if k == self.primary})
             self._emitted += 1
+            if self._emitted == 1:
+                self._first_streams = {(cam, kind) for cam, kinds in g.views.items() for kind in kinds}
             for cam, kinds in g.views.items():
                 for kind in kinds:
                     self._last_seen[(cam, kind)] = self._emitted

@@ -74,6 +74,11 @@ class BaseNode:
         self.status.on_publish(topic)
         return msg
 
+    def republish(self, msg: Message) -> None:
+        """Send a message this node published before again, unchanged (seq, stamp, trace, body)."""
+        self._emit(msg)
+        self.status.on_publish(msg.topic)
+
     def publish_frames(self, topic: str, frames: list) -> None:
         """Send a recorded message's frames ``[topic, map, *buffers]`` exactly as recorded (seq,
         stamp_ns and trace unchanged): what a replay does.  Counted as published on ``topic``."""

@@ -10,6 +10,9 @@ A malformed message (unknown camera, bad centroid or corners) is counted as malf
 Gauges: ``join.<counter>`` (groups, complete, deadline, superseded, late_dropped, duplicates),
 ``motion_gated`` (points dropped by the motion gate); counts ``rejected_views`` and
 ``relabelled_views`` (with three cameras or more, a view whose labels disagreed with the others').
+While only the first group has left, a second copy of its views (the source re-sending its first
+tick for a stage downstream that started after it) makes the triangulator publish that group's
+``effectors`` again (count ``first_group_resent``), so a late-starting stage still gets tick 0.
 The parts are in :mod:`.shell`; the options in :mod:`.options`.
 """
 from __future__ import annotations
@@ -20,7 +23,7 @@ import time
 from kagami.runtime.errors import MessageError
 
 from .options import GATE_DEFAULTS, SMOOTHING_DEFAULTS, Options  # noqa: F401  (re-exported)
-from .shell import build, publish_group, report_counters, to_view
+from .shell import FirstGroupEcho, build, publish_group, report_counters, to_view
 
 log = logging.getLogger(__name__)
 
@@ -32,18 +35,21 @@ def run(node, ctx) -> None:
     opts: Options = ctx.options
     core, joiner = build(opts, ctx.rig)
     seen: dict = {}
+    first = FirstGroupEcho()
     for msg in node.messages(timeout_s=opts.poll_ms / 1000.0):
         now = time.monotonic_ns()
         if msg is None:
             groups = joiner.poll(now)
         else:
             try:
-                groups = joiner.add(to_view(msg, core), now)
+                view = to_view(msg, core)
+                first.offer(node, joiner, view)
+                groups = joiner.add(view, now)
             except MessageError as exc:
                 node.report_error("malformed", f"{msg.topic} seq {msg.seq}: {exc}")
                 groups = joiner.poll(now)
         for group in groups:
-            publish_group(node, core, group)
+            first.remember(publish_group(node, core, group))
         if groups:
             report_counters(node, core, joiner, seen)
     if node.running:  # the input ended (a test, a finite replay): what is pending still goes out

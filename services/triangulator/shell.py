@@ -63,14 +63,41 @@ def to_view(msg, core: EffectorsCore) -> View:
     raise MessageError(f"triangulator: unexpected topic {msg.topic!r}; it reads blobs/<cam> and markers/<cam>")
 
 
-def publish_group(node, core: EffectorsCore, group) -> None:
-    """One ``effectors`` message for a joined group of views."""
+def publish_group(node, core: EffectorsCore, group):
+    """One ``effectors`` message for a joined group of views (returns it)."""
     blobs = {cam: v.payload[1] for cam, v in group.get("blobs").items()}
     markers = {cam: v.payload[1] for cam, v in group.get("markers").items()}
     parent = group.latest.payload[0]
     body = core.step(blobs, markers, parent.stamp_ns, sorted(group.cameras, key=core.names.index),
                      group.late_views)
-    node.publish("effectors", "effectors", body, parent=parent)
+    return node.publish("effectors", "effectors", body, parent=parent)
+
+
+class FirstGroupEcho:
+    """The first group's ``effectors``, sent again once per re-sent copy of its views.
+
+    During the first-tick handshake the source re-sends tick 0 until the last stages report it;
+    the views come again, but the joiner has let that group go.  Sending its message again (same
+    seq, stamp and body; the core does not step twice) is what lets a stage after this one that
+    started late see tick 0, so the handshake ends instead of waiting out ``start_wait_s``."""
+
+    def __init__(self):
+        self.message = None
+        self._copy: set[tuple[str, str]] = set()   # the (camera, kind) of the re-sent copy so far
+
+    def remember(self, message) -> None:
+        if self.message is None:
+            self.message = message
+
+    def offer(self, node, joiner, view) -> None:
+        if self.message is None or not joiner.repeats_the_first_group(view):
+            return
+        stream = (view.camera, view.kind)
+        if not self._copy or stream in self._copy:   # the first view of another copy
+            self._copy = set()
+            node.republish(self.message)
+            node.count("first_group_resent")
+        self._copy.add(stream)
 
 
 def report_counters(node, core: EffectorsCore, joiner: ViewJoiner, seen: dict) -> None:

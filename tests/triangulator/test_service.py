@@ -142,3 +142,15 @@ def test_predicted_blobs_are_not_triangulated(rig2):
     node = run([blobs_msg(cams[0], 0), guessed], rig2)
     pts = node.on("effectors")[0].body["points"]
     assert pts["left_hand"] is None and pts["face"] is not None
+
+
+def test_the_first_tick_sent_again_is_answered_again_later_repeats_are_not(rig2):
+    # the first-tick handshake: the source re-sends tick 0 until the last stages report it; a
+    # stage after the triangulator that started late gets it only if the triangulator answers
+    cams = list(rig2)
+    tick = lambda seq: [blobs_msg(cams[0], seq), blobs_msg(cams[1], seq)]  # noqa: E731
+    node = run(tick(0) + tick(0) + tick(0) + tick(1) + tick(1) + tick(0), rig2)
+    out = node.on("effectors")
+    assert [m.seq for m in out] == [0, 0, 0, 1]  # once per copy of tick 0; never after tick 1
+    assert out[1].body == out[0].body and out[1].stamp_ns == out[0].stamp_ns
+    assert node.status.counters["first_group_resent"] == 2
