@@ -85,9 +85,7 @@ class HandAgreement:
         px = np.array([blobs[h]["centroid"] for h in HANDS], float)
         self.latest[name] = (tick, px)
         swapped_here = False
-        for other, (t_other, px_other) in list(self.latest.items()):
-            if other == name or t_other != tick or other not in trackers:
-                continue
+        for other, px_other in self._others(tick, trackers, name):
             key = tuple(sorted((name, other)))
             if self._relation(trackers, name, px, other, px_other) >= 0:
                 self._votes[key] = 0
@@ -113,6 +111,11 @@ class HandAgreement:
                 self.latest[other] = (t_o, p_o[::-1].copy())
         return swapped_here
 
+    def _others(self, tick: int, trackers: dict, *skip: str) -> list[tuple[str, np.ndarray]]:
+        """(camera, (2, 2) hand px) of the other cameras that reported both hands on ``tick``."""
+        return [(cam, px) for cam, (t, px) in self.latest.items()
+                if t == tick and cam in trackers and cam not in skip]
+
     def _relation(self, trackers: dict, a: str, px_a: np.ndarray, b: str, px_b: np.ndarray) -> int:
         """+1: the two cameras' hand labels agree (as labelled, their rays meet within ``meet_m``
         and swapped they do not); -1: they are swapped (see the class docstring); 0: undecided."""
@@ -131,9 +134,7 @@ class HandAgreement:
         tick side against (a majority: two cameras cannot outvote each other, three can), else the
         less settled one (:attr:`~kagami.blob_tracker.tracker.Track.settled`), else neither."""
         votes = {a: 0, b: 0}
-        for third, (t3, px3) in self.latest.items():
-            if third in (a, b) or t3 != tick or third not in trackers:
-                continue
+        for third, px3 in self._others(tick, trackers, a, b):
             with_a = self._relation(trackers, third, px3, a, px_a)
             with_b = self._relation(trackers, third, px3, b, px_b)
             if with_a > 0 and with_b < 0:
