@@ -4,7 +4,10 @@ and feeds the live view (:class:`~kagami.renderer.hub.LiveHub`) and an optional 
 When to render (one picture per capture tick, newest state wins): a ``skeleton`` triggers a render;
 while no skeleton arrived for ``idle_s``, a ``scene`` does; while neither did, a camera frame does
 (so the room keeps coming, and ``rate: max`` keeps following the renderer, with a stage down).
-A trigger whose seq was already rendered is skipped.
+A trigger whose seq was already rendered is skipped (:class:`~kagami.runtime.ticks.TickOrder`), but
+a source that restarted (seq from 0 again, stamped later) is rendered afresh, and the first tick
+re-sent by the source's handshake sets :attr:`LiveView.first_again`: the shell sends that picture
+again for a source that has not seen it.
 """
 from __future__ import annotations
 
@@ -18,6 +21,7 @@ import cv2
 import numpy as np
 
 from kagami.runtime.messages import EncodedImage, Message
+from kagami.runtime.ticks import TickOrder
 
 from .core import RoomRenderer
 from .hub import LiveHub
@@ -60,7 +64,8 @@ class LiveView:
         self.selector: dict | None = None           # the scene selector's state (selector_view)
         self.heartbeats: dict[str, tuple[dict, float]] = {}
         self.expected, self.absent = list(expected), list(absent)
-        self.rendered_seq = -1
+        self.ticks = TickOrder()                    # the ticks rendered since the source (re)started
+        self.first_again = False                    # the last input re-sent the first tick rendered
         self.render_error: str | None = None
         self.started = time.monotonic()
         self.video = None
@@ -92,7 +97,23 @@ class LiveView:
                                + (f"  ({body['hand']})" if body.get("hand") else ""))
         elif family in ("frames", "blobs", "markers"):
             self._camera_input(msg, now)
-        return family in TRIGGERS and msg.seq > self.rendered_seq and family == self._trigger(now)
+        self.first_again = False
+        if family not in TRIGGERS:
+            return False
+        order = self.ticks.classify(msg.seq, msg.stamp_ns, msg.topic)
+        if order == "restart":
+            log.info("%s seq %d after %d, stamped later: the source restarted; rendering afresh",
+                     msg.topic, msg.seq, self.ticks.last_seq)
+            self.ticks.restart()
+            order = "new"
+        self.ticks.saw(msg.seq, msg.stamp_ns, msg.topic)
+        self.first_again = order == "first_again"
+        return order == "new" and family == self._trigger(now)
+
+    @property
+    def rendered_seq(self) -> int:
+        """The newest tick rendered since the source (re)started (-1: none)."""
+        return -1 if self.ticks.last_seq is None else self.ticks.last_seq
 
     def _trigger(self, now: float) -> str:
         for family in TRIGGERS:
@@ -170,7 +191,7 @@ class LiveView:
         bgr = np.ascontiguousarray(rgb[:, :, ::-1])
         jpeg = encode_jpeg(bgr, self.opts.jpeg_quality)
         render_ms = (time.perf_counter() - t0) * 1e3
-        self.rendered_seq = parent.seq
+        self.ticks.handle(parent.seq, parent.stamp_ns, [parent.topic])
         self.count("renders")
         body = {"image": EncodedImage(jpeg, bgr.shape), "viewpoint": self.room.camera.name,
                 "width": bgr.shape[1], "height": bgr.shape[0], "render_ms": round(render_ms, 3),

@@ -43,6 +43,7 @@ def run(node, ctx) -> None:
             node.report_error("web", str(exc))
             server = None
     heartbeat_s, next_status = getattr(ctx.graph, "heartbeat_s", 1.0), 0.0
+    last_view = None
     try:
         for msg in node.messages(timeout_s=0.1):
             for body in watch.poll() if watch is not None else []:
@@ -50,8 +51,11 @@ def run(node, ctx) -> None:
             if msg is not None and stage.take(msg):
                 out = stage.render(msg)
                 if out is not None:
-                    node.publish("view", "view", out[1], parent=msg)
+                    last_view = node.publish("view", "view", out[1], parent=msg)
                     node.gauge("render_ms", out[1]["render_ms"])
+            elif msg is not None and stage.first_again and last_view is not None:
+                node.republish(last_view)   # the source's handshake has not seen it: once more
+                node.count("first_view_resent")
             if hub is not None and time.monotonic() >= next_status:
                 next_status = time.monotonic() + 0.25
                 hub.put_status(stage.status_doc(heartbeat_s))

@@ -29,6 +29,8 @@ import dataclasses
 import logging
 from typing import Any, Iterable
 
+from .ticks import TickOrder
+
 log = logging.getLogger(__name__)
 
 
@@ -109,7 +111,7 @@ class ViewJoiner:
         self._last_seen: dict[tuple[str, str], int] = {(c, k): 0 for c in (cameras or ()) for k in kinds}
         self._emitted = 0
         self._last_key: int | None = None
-        self._first_streams: set[tuple[str, str]] = set()   # the (camera, kind) of the first group
+        self._ticks = TickOrder(restart_gap=int(restart_gap))   # join="seq": the source's ticks
         self.counters = {"groups": 0, "complete": 0, "deadline": 0, "superseded": 0,
                          "flush": 0,
                          "late_dropped": 0, "duplicates": 0, "late_streams": 0, "source_restarts": 0}
@@ -148,24 +150,31 @@ class ViewJoiner:
         return view.stamp_ns <= self._last_key + self.tolerance_ns
 
     def _source_restarted(self, view: View) -> bool:
-        """join="seq": a view more than ``restart_gap`` ticks behind the last group that left means
-        the source restarted (a new capture process counts from 0): start afresh instead of
-        dropping every view as late until the new count passes the old one."""
-        if self.join != "seq" or self._last_key is None or view.seq >= self._last_key - self.restart_gap:
+        """join="seq": a view of a seq not newer than the last group's but stamped later, or more
+        than ``restart_gap`` ticks behind it, means the source restarted (a new capture process
+        counts from 0; :mod:`kagami.runtime.ticks`): start afresh instead of dropping every view as
+        late until the new count passes the old one."""
+        if self.join != "seq" or self._ticks.classify(view.seq, view.stamp_ns) != "restart":
             return False
         log.info("seq %d after %d: the source restarted; joining afresh", view.seq, self._last_key)
         self.counters["source_restarts"] += 1
         self.pending, self._last_key = [], None
+        self._ticks.restart()
         return True
 
+    def is_first_group(self, group: Group) -> bool:
+        """join="seq": ``group`` (which left) is the first since the source (re)started."""
+        return self.join == "seq" and self._ticks.first == (group.key, group.latest.stamp_ns)
+
     def repeats_the_first_group(self, view: View) -> bool:
-        """True for a second view of a stream of the one group that has left so far (a view that
-        missed it is merely late), while nothing newer came (join="seq"): a source re-sending its
-        first tick because a stage after this one started after that group passed (the first-tick
-        handshake, :mod:`kagami.runtime.pacing`).  The joiner drops it as late all the same; the
-        caller may send that group's result again."""
-        return (self.join == "seq" and self._emitted == 1 and not self.pending
-                and view.seq == self._last_key and (view.camera, view.kind) in self._first_streams)
+        """True for a second view (same seq and stamp) of a stream of the first group since the
+        source (re)started, while that group is the only one that left and nothing newer came (a
+        view that missed it is merely late; join="seq"): the source re-sending its first tick
+        because a stage after this one started after that group passed (the first-tick handshake,
+        :mod:`kagami.runtime.pacing`).  The joiner drops it as late all the same; the caller may
+        send that group's result again."""
+        return (self.join == "seq" and not self.pending
+                and self._ticks.classify(view.seq, view.stamp_ns, (view.camera, view.kind)) == "first_again")
 
     def add(self, view: View, now_ns: int) -> list[Group]:
         """Add one view; returns the groups that left because of it (in capture order)."""
@@ -219,8 +228,9 @@ class ViewJoiner:
             g.late_streams = self._late(g)
             g.late_views = sorted({c for c, k in g.late_streams if k == self.primary})
             self._emitted += 1
-            if self._emitted == 1:
-                self._first_streams = {(cam, kind) for cam, kinds in g.views.items() for kind in kinds}
+            if self.join == "seq":
+                self._ticks.handle(g.key, g.latest.stamp_ns,
+                                   [(cam, kind) for cam, kinds in g.views.items() for kind in kinds])
             for cam, kinds in g.views.items():
                 for kind in kinds:
                     self._last_seen[(cam, kind)] = self._emitted

@@ -49,7 +49,7 @@ def run(node, ctx) -> None:
                 node.report_error("malformed", f"{msg.topic} seq {msg.seq}: {exc}")
                 groups = joiner.poll(now)
         for group in groups:
-            first.remember(publish_group(node, core, group))
+            first.remember(joiner, group, publish_group(node, core, group))
         if groups:
             report_counters(node, core, joiner, seen)
     if node.running:  # the input ended (a test, a finite replay): what is pending still goes out

@@ -85,9 +85,11 @@ class FirstGroupEcho:
         self.message = None
         self._copy: set[tuple[str, str]] = set()   # the (camera, kind) of the re-sent copy so far
 
-    def remember(self, message) -> None:
-        if self.message is None:
-            self.message = message
+    def remember(self, joiner, group, message) -> None:
+        """``message`` was published for ``group``: kept if it is the first since the source
+        (re)started."""
+        if joiner.is_first_group(group):
+            self.message, self._copy = message, set()
 
     def offer(self, node, joiner, view) -> None:
         if self.message is None or not joiner.repeats_the_first_group(view):

@@ -164,3 +164,19 @@ def test_with_the_tracker_down_cameras_are_shown_bare_and_it_is_said(rig):
     assert "camera cam0: no blobs (is the blob tracker running?)" in missing
     assert not any("no image" in m for m in missing)
     stage.close()
+
+
+def test_a_restarted_source_is_rendered_afresh_and_its_resent_first_tick_is_answered_again(rig, skeleton):
+    tick = lambda seq, t_s: make_message("skeleton", "skeleton", skeleton, seq=seq,  # noqa: E731
+                                         stamp_ns=int(t_s * 1e9))
+    first_run = [tick(seq, 100 + seq / 30) for seq in range(3)]
+    # a new capture process counts from 0 again, 5 s later, and re-sends its first tick (handshake)
+    node = FakeNode(first_run + [tick(1, 100 + 1 / 30), tick(0, 105), tick(0, 105), tick(1, 105 + 1 / 30)])
+    service.run(node, ctx(rig))
+    views = node.on("view")
+    assert [(v.seq, v.stamp_ns) for v in views] == [
+        (0, 100_000_000_000), (1, 100_033_333_333), (2, 100_066_666_666),   # the old tick 1 again: skipped
+        (0, 105_000_000_000), (0, 105_000_000_000), (1, 105_033_333_333)]
+    assert node.status.counters["renders"] == 5 and node.status.counters["first_view_resent"] == 1
+    again, first = views[4].body, views[3].body   # the same picture sent again, not rendered twice
+    assert again["render_ms"] == first["render_ms"] and np.array_equal(again["image"], first["image"])

@@ -111,3 +111,23 @@ def test_a_dead_rig_camera_stops_delaying_groups():
     assert j.add(v("cam1", 6), t * MS)[0].reason == "complete"
     j.add(v("cam0", 7), (t + 40) * MS)
     assert j.add(v("cam1", 7), (t + 40) * MS) == []
+
+
+def test_a_restarted_source_counting_from_zero_is_joined_afresh_a_resend_is_not():
+    j = ViewJoiner(cameras=["a", "b"], deadline_ms=40)
+    for seq in range(3):   # the first capture process, killed after three ticks
+        j.add(v("a", seq), 0)
+        j.add(v("b", seq), 0)
+    assert j.counters["groups"] == 3
+    # a view of an old tick (same stamps as before) is late; the new process's seq 0 is stamped later
+    assert j.add(v("a", 1), 0) == [] and j.counters["late_dropped"] == 1
+    j.add(v("a", 0, stamp_ms=5000), 0)
+    (g,) = j.add(v("b", 0, stamp_ms=5000), 0)
+    assert g.key == 0 and j.counters["source_restarts"] == 1
+    # the new process re-sends its first tick (the handshake): a repeat of it, not a restart
+    again = v("a", 0, stamp_ms=5000)
+    assert j.repeats_the_first_group(again) and j.add(again, 0) == []
+    assert j.counters["source_restarts"] == 1
+    j.add(v("a", 1, stamp_ms=5033), 0)
+    j.add(v("b", 1, stamp_ms=5033), 0)
+    assert not j.repeats_the_first_group(v("a", 0, stamp_ms=5000))  # a newer tick left since
