@@ -193,6 +193,8 @@ class LabelTracker:
             cost = cost + np.where(np.linalg.norm(c - face.pos, axis=1) < 0.5 * np.sqrt(face.area), 4.0, 0.0)
         else:
             cost = cost + np.where(np.linalg.norm(c - self.prior_uv, axis=1) < 0.5 * np.sqrt(self.prior_area), 4.0, 0.0)
+            if face.pos is not None and face.area > 0:   # nor where it was last seen (turning away)
+                cost = cost + np.where(np.linalg.norm(c - face.pos, axis=1) < 0.5 * np.sqrt(face.area), 4.0, 0.0)
         me = self.tracks[t]
         if me.pos is not None:   # re-entry: mildly prefer where it was last seen
             cost = cost + 0.5 * (np.linalg.norm(c - me.pos, axis=1) / (0.3 * self.w)) ** 2

@@ -133,6 +133,34 @@ def test_hand_leaving_is_missing_never_invented_and_comes_back():
     assert all(isinstance(r["right_hand"], float) for r in rows[8:])   # the other hand never took its label
 
 
+class TurningAway(MiniScene):
+    """The face walks 100 px from the calibrated prior, then the user turns away: hair where the
+    face was and a sliver of skin (the edge of the face) at its side."""
+
+    def frame(self, i):
+        u = 320.0 + 100.0 * min(1.0, max(0.0, (i - 40) / 30))
+        self.face = (u, 150.0)
+        img, truth = super().frame(i)
+        if i >= 80:
+            cv2.ellipse(img, (int(u), 150), (42, 54), 0, 0, 360, (40, 50, 60), -1)
+            cv2.ellipse(img, (int(u) + 34, 150), (6, 30), 0, 0, 360, SKIN, -1)
+            truth["face"] = None
+        return img, truth
+
+
+def test_a_lost_hand_is_not_reacquired_on_the_edge_of_a_face_turning_away():
+    def right(i):  # it leaves the view as the user turns away and comes back, moving, 25 frames later
+        if i < 85:
+            return (230.0, 330.0)
+        return None if i <= 110 else (120.0 + 3 * (i - 110), 330.0 - (i - 110))
+
+    rows, ct = run(TurningAway(left=lambda i: (500.0, 330.0), right=right), 140)
+    assert all(r["face"] is None for r in rows[82:])                 # the sliver is no face either
+    assert not any(r["right_hand"] == "invented" for r in rows)       # ... and no hand
+    assert all(isinstance(r["right_hand"], float) and r["right_hand"] < 3 for r in rows[115:])
+    assert all(isinstance(r["left_hand"], float) and r["left_hand"] < 3 for r in rows[10:])
+
+
 # --- markers, frames ------------------------------------------------------------------------------
 def test_markers_found_with_ids_and_corners():
     d = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50)
