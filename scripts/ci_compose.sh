@@ -149,4 +149,21 @@ if KAGAMI_CURVE=0 timeout 60 "$PY" -m kagami.cli.main tap skeleton --count 1 --t
   say "FAILED: with CurveZMQ on, a tap without a key received a skeleton"; exit 1
 fi
 say "CurveZMQ: the keyed tap got skeletons, a keyless one none in 10 s"
+
+# --- 5. A replay in place of the cameras: every container starts at once (no start order), the ----
+# first-tick handshake still completes and the finite source ends once its last tick reached the end
+n_clip=60
+say "a replay in place of the cameras: KAGAMI_SOURCE=video:/data/clip ($n_clip frames of tea, MJPEG)"
+dc down -t 10 >/dev/null 2>&1
+"$PY" -m kagami.cli.main studio export --scenario tea --frames "$n_clip" --codec mjpg -o "$data/clip" >/dev/null
+KAGAMI_SOURCE=video:/data/clip KAGAMI_CAMERAS=/data/clip/cameras.yaml dc up -d --no-build "${stages[@]}"
+capture_id=$(dc ps -q capture)
+code=$(timeout 240 "$DOCKER" wait "$capture_id" || echo "timeout")
+capture_log=$("$DOCKER" logs "$capture_id" 2>&1)
+if [ "$code" != 0 ] || ! grep -q "done, $n_clip tick(s) published" <<<"$capture_log" \
+    || grep -qE "reported nothing within|did not reach the sinks" <<<"$capture_log"; then
+  say "FAILED: the replay did not run to its end through the containers (capture exit $code):"
+  echo "$capture_log" | tail -20 >&2; exit 1
+fi
+say "replay: capture published $n_clip ticks and ended after the last reached the end of the pipeline"
 say "passed in $(( $(date +%s) - t_start )) s"
