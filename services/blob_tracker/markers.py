@@ -42,11 +42,10 @@ class MarkerDetector:
         if not isinstance(code, int):
             raise ConfigError(f"unknown ArUco dictionary {dictionary!r}; use a cv2.aruco name such "
                               "as DICT_4X4_50 (config/panel.yaml)")
-        params = cv2.aruco.DetectorParameters()
-        params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
         vocabulary = cv2.aruco.getPredefinedDictionary(code)
+        params = _parameters()
         self.detector = cv2.aruco.ArucoDetector(vocabulary, params)
-        self._idle_detectors = [cv2.aruco.ArucoDetector(vocabulary, _one_window(params, size))
+        self._idle_detectors = [cv2.aruco.ArucoDetector(vocabulary, _parameters(size))
                                 for size in _window_sizes(params)]
         self._idle_turn = 0
         self._seen_at = -RECENT_FRAMES - 1   # the frame a marker was last found
@@ -116,14 +115,11 @@ def _window_sizes(params) -> list[int]:
     return list(range(lo, hi + 1, max(1, params.adaptiveThreshWinSizeStep)))
 
 
-def _one_window(params, size: int):
-    """A copy of ``params`` that thresholds with the one window ``size`` (px)."""
-    one = cv2.aruco.DetectorParameters()
-    for name in dir(params):
-        if not name.startswith("_") and not callable(getattr(params, name)):
-            try:
-                setattr(one, name, getattr(params, name))
-            except (AttributeError, TypeError):
-                pass
-    one.adaptiveThreshWinSizeMin = one.adaptiveThreshWinSizeMax = int(size)
-    return one
+def _parameters(window: int | None = None):
+    """The detector's parameters: OpenCV's defaults with sub-pixel corners; with ``window``, the
+    adaptive threshold uses that one window size (px) only."""
+    params = cv2.aruco.DetectorParameters()
+    params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+    if window is not None:
+        params.adaptiveThreshWinSizeMin = params.adaptiveThreshWinSizeMax = int(window)
+    return params

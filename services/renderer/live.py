@@ -110,11 +110,6 @@ class LiveView:
         self.first_again = order == "first_again"
         return order == "new" and family == self._trigger(now)
 
-    @property
-    def rendered_seq(self) -> int:
-        """The newest tick rendered since the source (re)started (-1: none)."""
-        return -1 if self.ticks.last_seq is None else self.ticks.last_seq
-
     def _trigger(self, now: float) -> str:
         for family in TRIGGERS:
             if now - self.seen.get(family, -1e9) <= self.opts.idle_s:

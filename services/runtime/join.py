@@ -105,7 +105,6 @@ class ViewJoiner:
         self.expect_window = int(expect_window)
         self.max_pending = int(max_pending)
         self.primary = primary
-        self.restart_gap = int(restart_gap)
         self.pending: list[Group] = []           # in key order
         # stream -> index of the last group it fed (the given cameras count as just seen)
         self._last_seen: dict[tuple[str, str], int] = {(c, k): 0 for c in (cameras or ()) for k in kinds}
