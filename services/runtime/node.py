@@ -248,6 +248,7 @@ class Node(BaseNode):
         pending: list[Message] = []
         latest_index: dict[str, int] = {}
         for _ in range(_MAX_DRAIN):
+            self._heartbeat_if_due()
             frames = self._sub.recv_frames_nowait()
             if frames is None:
                 break
@@ -288,6 +289,7 @@ class Node(BaseNode):
                     self._begin_work()
                     yield msg
                     self._end_work()
+                    self._heartbeat_if_due()   # a long backlog is no hang: keep beating through it
                 idle_since = time.monotonic()
             elif timeout_s is not None and time.monotonic() - idle_since >= timeout_s:
                 self._begin_work()
