@@ -9,6 +9,9 @@
 # A service with no per-tick output read by nobody (the renderer) ends the pipeline; the families
 # `sink_families()` finds are what a source's `rate: max` flow control follows.
 # `nice: N` (0-19) runs a service's processes at that CPU niceness: higher yields the CPU to the others.
+# `opencv_threads: N` (top level, or per service) sizes OpenCV's worker pool in each process; 0 is
+# OpenCV's default (one per core). 1 keeps a stage on one core: on 2 cores the pool's idle workers
+# cost the tracker a third more CPU for no gain in latency (`kagami bench pipeline --source video`).
 # Per-camera families publish `<family>/<camera>` (e.g. frames/cam0). A service with
 # `replicas: per_camera` runs one process per camera; replica k binds port + 100*k.
 # Environment overrides (compose, several hosts):
@@ -19,6 +22,7 @@ cameras: cameras/studio.yaml   # relative to this file
 bind_host: 127.0.0.1
 heartbeat_s: 1.0
 liveness_s: 10.0   # a service silent this long (stopped, deadlocked) is killed and restarted by `kagami up`
+opencv_threads: 1
 max_message_bytes: 67108864   # ZMQ_MAXMSGSIZE: a larger frame is not sent, and refused (counted) on receipt
 security:                     # who may connect (docs/deploy.md); KAGAMI_CURVE=1 turns it on without editing
   curve: false                # true: CurveZMQ on every socket; only keys in <keys>/public_keys may connect

@@ -53,6 +53,7 @@ CONFIGS = {
     "2x60": ("studio.yaml", 60.0, "single"), "2x60/pc": ("studio.yaml", 60.0, "per_camera"),
     "4x30": ("studio4.yaml", 30.0, "single"), "4x30/pc": ("studio4.yaml", 30.0, "per_camera"),
 }
+CV_SUFFIX = "/cv"           # e.g. 2x30/cv0: every service with that many OpenCV threads (0: OpenCV's pool)
 GOALS = "goals (2 × 640×480 × 30 fps): p50 ≤ 15 ms, p99 ≤ 40 ms, no drop before the renderer; 2 × 60 fps sustained"
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 
@@ -79,10 +80,25 @@ class Result:
         return int(sum(v for k, v in self.dropped.items() if not k.startswith("renderer")))
 
 
+def parse_config(name: str) -> tuple[str, float, str, int | None]:
+    """``2x30``, ``2x30/pc``, ``2x30/cv0``, ``2x30/pc/cv2`` -> (cameras file, fps, tracker replicas,
+    OpenCV threads or None for the graph's ``opencv_threads``)."""
+    base, threads = name, None
+    if CV_SUFFIX in name:
+        base, _, n = name.rpartition(CV_SUFFIX)
+        if not n.isdigit():
+            raise KagamiError(f"--configs: {name!r}: {CV_SUFFIX} takes a thread count, e.g. 2x30{CV_SUFFIX}0")
+        threads = int(n)
+    if base not in CONFIGS:
+        raise KagamiError(f"--configs: unknown {name!r}; choose from {', '.join(CONFIGS)}, each optionally "
+                          f"followed by {CV_SUFFIX}N (N OpenCV threads per process, 0: OpenCV's default)")
+    return (*CONFIGS[base], threads)
+
+
 def write_graph(folder: Path, cameras_file: str, replicas: str, port_offset: int,
-                renderer_nice: int | None = None) -> Path:
+                renderer_nice: int | None = None, opencv_threads: int | None = None) -> Path:
     """config/pipeline.yaml copied with its own ports, this rig, the tracker's replicas (and the
-    renderer's niceness, when given)."""
+    renderer's niceness and the processes' OpenCV threads, when given)."""
     doc = yaml.safe_load((config_dir() / "pipeline.yaml").read_text())
     doc["cameras"] = str(config_dir() / "cameras" / cameras_file)
     for svc in doc["services"].values():
@@ -97,6 +113,8 @@ def write_graph(folder: Path, cameras_file: str, replicas: str, port_offset: int
     doc["services"]["blob-tracker"]["replicas"] = replicas
     if renderer_nice is not None and "renderer" in doc["services"]:
         doc["services"]["renderer"]["nice"] = renderer_nice
+    if opencv_threads is not None:
+        doc["opencv_threads"] = opencv_threads
     path = folder / "pipeline.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path
@@ -174,8 +192,8 @@ def export_video(folder: Path, cameras_file: str, seconds: float = 12.0) -> Path
 
 def measure(config: str, duration_s: float, warmup_s: float, port_offset: int, without: str | None,
             folder: Path, source: str = "studio", renderer_nice: int | None = None) -> Result:
-    cameras_file, fps, replicas = CONFIGS[config]
-    path = write_graph(folder, cameras_file, replicas, port_offset, renderer_nice)
+    cameras_file, fps, replicas, opencv_threads = parse_config(config)
+    path = write_graph(folder, cameras_file, replicas, port_offset, renderer_nice, opencv_threads)
     graph = Graph.load(path)
     from kagami.runtime.cameras import CameraRig
 
@@ -228,10 +246,10 @@ def measure(config: str, duration_s: float, warmup_s: float, port_offset: int, w
 
 def report(results: list[Result]) -> str:
     base = results[0]
-    lines = [f"{'config':9} {'cams':>4} {'fps':>4} {'tracker':10} {'skel/s':>7} {'p50':>6} {'p90':>6} {'p99':>6}"
+    lines = [f"{'config':12} {'cams':>4} {'fps':>4} {'tracker':10} {'skel/s':>7} {'p50':>6} {'p90':>6} {'p99':>6}"
              f" {'p50/base':>8} {'p99/base':>8} {'lost':>5} {'drops<rdr':>9} {'CPU%':>6} {'load':>5}"]
     for r in results:
-        lines.append(f"{r.config:9} {r.cameras:4d} {r.fps:4.0f} {r.tracker:10} {r.skeletons / r.seconds:7.1f} "
+        lines.append(f"{r.config:12} {r.cameras:4d} {r.fps:4.0f} {r.tracker:10} {r.skeletons / r.seconds:7.1f} "
                      f"{r.pct(50):6.1f} {r.pct(90):6.1f} {r.pct(99):6.1f} {r.pct(50) / base.pct(50):8.2f} "
                      f"{r.pct(99) / base.pct(99):8.2f} {r.lost_ticks:5d} {r.drops_before_renderer():9d} "
                      f"{sum(r.cpu_pct.values()):6.0f} {r.load:5.1f}")
@@ -254,7 +272,9 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="kagami bench pipeline", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--configs", default=",".join(CONFIGS),
-                   help=f"comma-separated, from {', '.join(CONFIGS)} (/pc: one tracker process per camera)")
+                   help=f"comma-separated, from {', '.join(CONFIGS)} (/pc: one tracker process per camera), "
+                        f"each optionally with {CV_SUFFIX}N: N OpenCV threads per process instead of the graph's "
+                        "opencv_threads (0: OpenCV's own pool, one thread per core)")
     p.add_argument("--duration", type=float, default=20.0, help="measured seconds per configuration")
     p.add_argument("--warmup", type=float, default=6.0, help="seconds after the first skeleton before measuring")
     p.add_argument("--without", help="services not to run (passed to kagami up --without), e.g. renderer")
@@ -268,9 +288,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", help="write every figure (and each skeleton's latency) to this JSON file")
     args = p.parse_args(argv)
     configs = [c.strip() for c in args.configs.split(",") if c.strip()]
-    unknown = [c for c in configs if c not in CONFIGS]
-    if unknown:
-        raise KagamiError(f"--configs: unknown {', '.join(unknown)}; choose from {', '.join(CONFIGS)}")
+    for config in configs:
+        parse_config(config)          # refuse a bad name before the first run
     results = []
     with tempfile.TemporaryDirectory(prefix="kagami-bench-pipeline-") as tmp:
         for k, config in enumerate(configs):

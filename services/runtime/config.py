@@ -54,6 +54,7 @@ class ServiceSpec:
     replicas: str = "single"  # single | per_camera
     role: str = "stage"  # stage | observer (reads every family, queued; ends no pipeline: the recorder)
     nice: int = 0  # CPU niceness of its processes (0..19; the renderer yields the CPU to the stages)
+    opencv_threads: int = 1  # OpenCV worker threads of each of its processes (0: OpenCV's default, one per core)
 
     @property
     def observer(self) -> bool:
@@ -95,6 +96,7 @@ class Graph:
         # a running service silent this long is hung (stopped, deadlocked): the supervisor restarts it
         self.liveness_s = float(doc.get("liveness_s", 10.0))
         self.default_cameras = doc.get("cameras")
+        opencv_threads = int(doc.get("opencv_threads", 1))
         self.services: dict[str, ServiceSpec] = {}
         for name, s in doc["services"].items():
             self.services[name] = ServiceSpec(
@@ -107,7 +109,7 @@ class Graph:
                         for f, i in (s.get("inputs") or {}).items()},
                 options=dict(s.get("options") or {}),
                 replicas=s.get("replicas", "single"), role=s.get("role", "stage"),
-                nice=int(s.get("nice", 0)))
+                nice=int(s.get("nice", 0)), opencv_threads=int(s.get("opencv_threads", opencv_threads)))
         self._publisher_of: dict[str, ServiceSpec] = {}
         for spec in self.services.values():
             for family in spec.outputs:

@@ -45,6 +45,17 @@ def load_service_module(module_name: str):
     return module
 
 
+def use_opencv_threads(n: int) -> None:
+    """OpenCV's worker threads in this process (``opencv_threads:`` in the graph; 0 leaves OpenCV's
+    default, one per core).  Measured on 2 cores (``kagami bench pipeline --source video``): with
+    OpenCV's pool the tracker spent 24-25 ms of CPU per tick of 2 cameras, mostly its idle workers
+    spinning, against 15-16 ms with 1 thread, at the same latency."""
+    if n > 0:
+        import cv2
+        cv2.setNumThreads(int(n))
+        log.debug("OpenCV threads: %d", cv2.getNumThreads())
+
+
 def resolve_rig(graph: Graph, cameras_path: str | None) -> tuple[CameraRig, Path]:
     if not (cameras_path or graph.default_cameras):
         raise ConfigError(f"{graph.source}: no cameras: (a cameras.yaml, relative to the file) and no "
@@ -63,6 +74,7 @@ def build(args) -> tuple[Node, ServiceContext, object]:
     spec = graph.service(args.service)
     if spec.nice > os.nice(0):
         os.nice(spec.nice - os.nice(0))  # `nice:` in the graph; inherited by the threads it starts
+    use_opencv_threads(spec.opencv_threads)
     use_security(graph.security_for(spec.name))  # its own key pair (CurveZMQ on), max_message_bytes
     module = load_service_module(spec.module)
     rig, rig_path = resolve_rig(graph, args.cameras)

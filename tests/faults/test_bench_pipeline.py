@@ -4,9 +4,11 @@ bench's: `kagami bench pipeline --configs 2x30 --duration 5`)."""
 from __future__ import annotations
 
 import cv2
+import pytest
 
-from kagami.launch.bench_pipeline import Result, _hops, report
+from kagami.launch.bench_pipeline import Result, _hops, parse_config, report
 from kagami.launch.bench_pipeline_plot import plot
+from kagami.runtime.errors import KagamiError
 
 MS = 1_000_000
 
@@ -40,3 +42,13 @@ def test_report_gives_ratios_to_the_first_configuration_and_counts_drops_before_
     assert "blob-tracker 30 (3.0)" in text     # 30 % of a core at 100 skeletons/s: 3 ms each
     img = cv2.imread(str(plot([base, other], tmp_path / "p.png")))
     assert img is not None and img.shape[1] == 1100 and (img < 250).any()
+
+
+def test_configuration_names_give_rig_rate_replicas_and_opencv_threads():
+    assert parse_config("2x30") == ("studio.yaml", 30.0, "single", None)
+    assert parse_config("4x30/pc/cv0") == ("studio4.yaml", 30.0, "per_camera", 0)
+    assert parse_config("2x60/cv2") == ("studio.yaml", 60.0, "single", 2)
+    with pytest.raises(KagamiError, match="unknown '3x30'"):
+        parse_config("3x30")
+    with pytest.raises(KagamiError, match="thread count"):
+        parse_config("2x30/cvx")

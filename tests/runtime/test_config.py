@@ -79,3 +79,35 @@ def test_a_copied_graph_finds_its_cameras_beside_it(tmp_path):
     (tmp_path / "pipeline.yaml").write_text(text.replace("cameras: cameras/studio.yaml", "cameras: cameras/mine.yaml"))
     g = Graph.load(tmp_path / "pipeline.yaml")
     assert g.resolve_path(g.default_cameras) == tmp_path / "cameras" / "mine.yaml"
+
+
+def test_opencv_threads_default_to_one_per_process_and_a_service_may_override(doc):
+    """`opencv_threads:` sizes OpenCV's pool in every service process (1 unless the file says
+    otherwise), a service's own key wins, and a bad count is refused naming the key."""
+    g = Graph(doc)
+    assert {s.opencv_threads for s in g.services.values()} == {1}
+    doc["opencv_threads"] = 0
+    doc["services"]["renderer"]["opencv_threads"] = 3
+    g = Graph(doc)
+    assert g.service("blob-tracker").opencv_threads == 0 and g.service("renderer").opencv_threads == 3
+    doc["services"]["renderer"]["opencv_threads"] = -1
+    with pytest.raises(ConfigError, match="opencv_threads"):
+        Graph(doc)
+
+
+def test_a_process_told_one_opencv_thread_starts_no_worker_threads():
+    """What `opencv_threads: 1` buys: OpenCV's parallel operations run in the calling thread, so no
+    pool of workers (which spin when idle) is started beside the service's own threads."""
+    import subprocess
+    import sys
+    code = ("import os, cv2, numpy as np\n"
+            "from kagami.runtime.service_main import use_opencv_threads\n"
+            "use_opencv_threads(1)\n"
+            "before = len(os.listdir('/proc/self/task'))\n"
+            "img = np.zeros((960, 1280, 3), np.uint8)\n"
+            "for _ in range(20):\n"
+            "    cv2.resize(img, (640, 480), interpolation=cv2.INTER_AREA); cv2.cvtColor(img, cv2.COLOR_BGR2HSV)\n"
+            "print(cv2.getNumThreads(), len(os.listdir('/proc/self/task')) - before)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["1", "0"]
