@@ -121,7 +121,7 @@ class CameraTracker:
         keep = self.keep
         if self._prior_keep is not None and self.tracker.tracks[0].lost(self.tracker.lost_after):
             keep = self._prior_keep if keep is None else cv2.bitwise_or(keep, self._prior_keep)
-        seg = self.segmenter.segment(image, keep=keep, gate=gated)
+        seg = self.segmenter.segment(image, keep=keep, gate=gated, hold=self.keep)
         t1 = time.perf_counter()
         blobs = self.tracker.step(seg, gated=gated, image=image)
         t2 = time.perf_counter()

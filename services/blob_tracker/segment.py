@@ -101,16 +101,21 @@ class Segmenter:
         min_area_px: smallest blob kept, in full-res pixels.
         max_candidates: at most this many blobs (the largest) are returned.
         refine: recompute each blob's moments at full resolution inside its bbox.
+        keep_fraction: a blob overlapping ``hold`` (where a track was last frame) is kept down to
+            this fraction of ``min_area_px``: a small hand at the size limit (a far camera's 11-17 px
+            hand) is not dropped and re-acquired on alternate frames.
     """
 
     def __init__(self, skin: SkinModel, background: BackgroundModel, scale: float = 0.5,
-                 min_area_px: float = 120.0, max_candidates: int = 6, refine: bool = True):
+                 min_area_px: float = 120.0, max_candidates: int = 6, refine: bool = True,
+                 keep_fraction: float = 0.5):
         self.skin = skin
         self.background = background
         self.scale = float(scale)
         self.min_area_px = float(min_area_px)
         self.max_candidates = int(max_candidates)
         self.refine = bool(refine)
+        self.keep_fraction = float(keep_fraction)
 
     def small(self, image: np.ndarray) -> np.ndarray:
         if self.scale >= 1.0:
@@ -119,7 +124,8 @@ class Segmenter:
         size = (max(1, round(w * self.scale)), max(1, round(h * self.scale)))
         return cv2.resize(image, size, interpolation=cv2.INTER_AREA)
 
-    def segment(self, image: np.ndarray, keep: np.ndarray | None = None, gate: bool = True) -> Segmentation:
+    def segment(self, image: np.ndarray, keep: np.ndarray | None = None, gate: bool = True,
+                hold: np.ndarray | None = None) -> Segmentation:
         """Segment one (H, W, 3) uint8 BGR frame.
 
         Args:
@@ -127,6 +133,10 @@ class Segmenter:
             keep: optional (h, w) uint8 mask at reduced resolution where skin is accepted even if
                 it does not move (the tracked blobs' last regions, dilated).
             gate: apply the motion gate (False at start-up, to find a still face).
+            hold: optional (h, w) uint8 mask at reduced resolution of the tracked blobs' last
+                regions: a blob overlapping it is kept down to ``keep_fraction`` of the minimum
+                area (hysteresis: a track is followed through frames where it is smaller than a
+                new blob must be).
         """
         small = self.small(image)
         if self.skin.seeded:
@@ -146,7 +156,12 @@ class Segmenter:
         unit = 1.0 / self.scale
         shift = 0.5 * (unit - 1.0)             # half-res pixel centre -> full-res coordinates
         areas = stats[1:, cv2.CC_STAT_AREA].astype(np.float64) * unit * unit
-        order = [i + 1 for i in np.argsort(-areas) if areas[i] >= self.min_area_px][: self.max_candidates]
+        smallest = np.full(len(areas), self.min_area_px)
+        if hold is not None and self.keep_fraction < 1.0 and len(areas):
+            # hysteresis: a blob where a track was is followed down to keep_fraction of the minimum
+            held = np.bincount(labels[hold > 0], minlength=n)[1:] > 0
+            smallest[held] *= self.keep_fraction
+        order = [i + 1 for i in np.argsort(-areas) if areas[i] >= smallest[i]][: self.max_candidates]
         cands = []
         h, w = mask.shape
         for k in order:

@@ -41,6 +41,26 @@ def run(scene, n):
     return rows, ct
 
 
+# --- segmentation ----------------------------------------------------------------------------
+def test_a_tracked_blob_is_followed_below_the_size_a_new_blob_needs():
+    """Hysteresis (issue 9, a far camera's 11-17 px hands flickered out on alternate frames): a blob
+    where a track was last frame is kept down to half the minimum area; one of the same size
+    anywhere else is still too small to become a candidate."""
+    from kagami.blob_tracker.segment import Segmenter
+    img = np.full((120, 160, 3), (80, 160, 80), np.uint8)
+    img[40:44, 30:34] = SKIN                   # 16 px: under the 20 px minimum
+    img[40:44, 110:114] = SKIN                 # the same, where nothing was tracked
+    seg = Segmenter(SkinModel(), BackgroundModel(), scale=1.0, min_area_px=20.0)
+    assert seg.segment(img, gate=False).candidates == []
+    hold = np.zeros(img.shape[:2], np.uint8)
+    hold[36:47, 26:38] = 255                   # the tracked blob's last region, dilated
+    cands = seg.segment(img, gate=False, hold=hold).candidates
+    assert len(cands) == 1 and abs(cands[0].centroid[0] - 31.5) < 0.5
+    img[40:44, 30:34] = (80, 160, 80)
+    img[41:43, 31:33] = SKIN                   # shrunk to 4 px: under half the minimum, let go
+    assert seg.segment(img, gate=False, hold=hold).candidates == []
+
+
 # --- skin -------------------------------------------------------------------------------------
 def test_learned_skin_model_rejects_wood_that_the_fixed_rule_accepts():
     img = np.zeros((40, 80, 3), np.uint8)
