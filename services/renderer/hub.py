@@ -25,6 +25,8 @@ class LiveHub:
         self._status_version = 0
         self._waker: Callable[[], None] | None = None
         self._latency = collections.defaultdict(lambda: collections.deque(maxlen=latency_window))
+        self._at_send = collections.defaultdict(lambda: collections.deque(maxlen=latency_window))
+        self._at_ready = collections.defaultdict(lambda: collections.deque(maxlen=latency_window))
         self.clients = 0
 
     # --- writer side (the bus loop) ---------------------------------------------------------
@@ -38,7 +40,10 @@ class LiveHub:
     def put_image(self, name: str, jpeg: bytes | None = None, meta: dict | None = None,
                   make: Callable[[], bytes] | None = None) -> None:
         """New picture on stream ``name``: JPEG bytes, or ``make()`` producing them when first asked."""
+        stamp = (meta or {}).get("stamp_ns")
         with self._lock:
+            if isinstance(stamp, int):
+                self._at_ready[name].append((time.time_ns() - stamp) * 1e-6)
             old = self._streams.get(name)
             self._streams[name] = {"version": (old["version"] + 1) if old else 1, "jpeg": jpeg, "make": make,
                                    "meta": dict(meta or {}), "at": time.monotonic()}
@@ -80,9 +85,26 @@ class LiveHub:
         with self._lock:
             self._latency[stream].extend(good)
 
+    def add_sent(self, stream: str, age_ms: float) -> None:
+        """A picture handed to a browser's socket ``age_ms`` after its capture (the server's share)."""
+        with self._lock:
+            self._at_send[stream].append(float(age_ms))
+
     def latency(self) -> dict[str, dict]:
-        """``{stream: {n, p50_ms, p90_ms}}`` over the recent samples."""
+        """``{stream: {n, p50_ms, p90_ms[, at_ready_p50_ms, at_send_p50_ms]}}`` over the recent samples:
+        capture to the browser's receipt, capture to the picture being ready in the hub (rendered,
+        or a camera frame with its blobs), and capture to the server sending it."""
         with self._lock:
             samples = {k: np.asarray(v, dtype=np.float64) for k, v in self._latency.items() if v}
-        return {k: {"n": int(a.size), "p50_ms": round(float(np.percentile(a, 50)), 2),
-                    "p90_ms": round(float(np.percentile(a, 90)), 2)} for k, a in samples.items()}
+            sent = {k: float(np.percentile(np.asarray(v, dtype=np.float64), 50))
+                    for k, v in self._at_send.items() if v}
+            ready = {k: float(np.percentile(np.asarray(v, dtype=np.float64), 50))
+                     for k, v in self._at_ready.items() if v}
+        out = {k: {"n": int(a.size), "p50_ms": round(float(np.percentile(a, 50)), 2),
+                   "p90_ms": round(float(np.percentile(a, 90)), 2)} for k, a in samples.items()}
+        for k, v in out.items():
+            if k in ready:
+                v["at_ready_p50_ms"] = round(ready[k], 2)
+            if k in sent:
+                v["at_send_p50_ms"] = round(sent[k], 2)
+        return out

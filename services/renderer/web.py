@@ -18,6 +18,7 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+import sys
 import threading
 import time
 
@@ -29,6 +30,10 @@ from .page import PAGE
 log = logging.getLogger(__name__)
 
 STATUS_PERIOD_S = 0.5
+# The server's thread shares the GIL with the renderer's loop, which holds it while it renders
+# (pyrender is mostly Python).  At every socket call the server gives the GIL up and then waits up to
+# Python's switch interval (5 ms by default) to get it back: several times per picture sent.
+GIL_SWITCH_S = 0.0005
 
 
 class _Client(dict):
@@ -92,6 +97,7 @@ class LiveServer:
             raise ConfigError(f"the live view cannot listen on {self.host}:{self.port} ({failure[0]}); "
                               "set another port with --set renderer.web_port=N (0: any free port)")
         self.hub.set_waker(lambda: self._loop.call_soon_threadsafe(self._wake_all))
+        sys.setswitchinterval(min(sys.getswitchinterval(), GIL_SWITCH_S))
         return self.url
 
     def stop(self) -> None:
@@ -182,7 +188,8 @@ class LiveServer:
                 client["wake"].clear()
                 now = time.monotonic()
                 soonest = STATUS_PERIOD_S
-                for name, version in self.hub.versions().items():
+                # the room first: a camera picture encoded and sent before it would delay it
+                for name, version in sorted(self.hub.versions().items(), key=lambda kv: kv[0] != "room"):
                     if name in client["inflight"] or client["sent"].get(name) == version:
                         continue
                     if name.startswith("camera/"):
@@ -194,6 +201,8 @@ class LiveServer:
                     if got is None or got[1] is None:
                         continue
                     version, jpeg, meta = got
+                    if isinstance(meta.get("stamp_ns"), int):
+                        self.hub.add_sent(name, (time.time_ns() - meta["stamp_ns"]) * 1e-6)
                     await ws.send_str(json.dumps({"type": "image", "stream": name, "version": version, **meta}))
                     await ws.send_bytes(jpeg)
                     client["inflight"].add(name)

@@ -94,7 +94,9 @@ def test_live_view_in_chromium_while_the_pipeline_runs(tmp_path):
         print(f"\ncapture -> browser latency, room picture: p50 {room['p50_ms']:.1f} ms, p90 {room['p90_ms']:.1f} ms "
               f"over {room['n']} pictures (goal: p50 <= 100 ms)")
         for stream, figures in sorted(stats["latency"].items()):
-            print(f"  {stream}: p50 {figures['p50_ms']:.1f} ms (n={figures['n']})")
+            print(f"  {stream}: p50 {figures['p50_ms']:.1f} ms (n={figures['n']}); capture -> ready p50 "
+                  f"{figures.get('at_ready_p50_ms', float('nan')):.1f} ms, -> sent by the server p50 "
+                  f"{figures.get('at_send_p50_ms', float('nan')):.1f} ms")
 
         png = browser.screenshot()
         shot = project_root() / "out" / "img" / "live_view.png"
