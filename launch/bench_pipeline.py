@@ -54,6 +54,7 @@ CONFIGS = {
     "4x30": ("studio4.yaml", 30.0, "single"), "4x30/pc": ("studio4.yaml", 30.0, "per_camera"),
 }
 CV_SUFFIX = "/cv"           # e.g. 2x30/cv0: every service with that many OpenCV threads (0: OpenCV's pool)
+SLOW_SUFFIX = "/slow"       # e.g. 2x30/slow5: a consumer of frames and skeletons reading 5 messages a second
 GOALS = "goals (2 × 640×480 × 30 fps): p50 ≤ 15 ms, p99 ≤ 40 ms, no drop before the renderer; 2 × 60 fps sustained"
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 
@@ -72,6 +73,7 @@ class Result:
     dropped: dict               # instance -> dropped in the window
     cpu_pct: dict               # instance -> % of one core
     load: float                 # the machine's 1-minute load average at the end
+    slow_read: int = 0          # messages the slow consumer (/slowF) read, from its start to the end
 
     def pct(self, q: float) -> float:
         return float(np.percentile(self.latency_ms, q)) if self.latency_ms else float("nan")
@@ -80,19 +82,45 @@ class Result:
         return int(sum(v for k, v in self.dropped.items() if not k.startswith("renderer")))
 
 
-def parse_config(name: str) -> tuple[str, float, str, int | None]:
-    """``2x30``, ``2x30/pc``, ``2x30/cv0``, ``2x30/pc/cv2`` -> (cameras file, fps, tracker replicas,
-    OpenCV threads or None for the graph's ``opencv_threads``)."""
-    base, threads = name, None
-    if CV_SUFFIX in name:
-        base, _, n = name.rpartition(CV_SUFFIX)
-        if not n.isdigit():
-            raise KagamiError(f"--configs: {name!r}: {CV_SUFFIX} takes a thread count, e.g. 2x30{CV_SUFFIX}0")
-        threads = int(n)
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+    """One measured configuration, from its name (:func:`parse_config`)."""
+    cameras_file: str               # in config/cameras
+    fps: float                      # capture rate
+    replicas: str                   # the blob tracker's: single | per_camera
+    opencv_threads: int | None      # every process's, None: the graph's opencv_threads
+    slow_fps: float | None          # a consumer of frames and skeletons reading this many messages/s
+
+
+def parse_config(name: str) -> RunConfig:
+    """``2x30``, ``2x30/pc``, then optionally ``/cvN`` (N OpenCV threads per process, 0: OpenCV's
+    pool) and ``/slowF`` (a consumer of frames and skeletons that reads F messages a second, e.g. a
+    slow renderer or a tap over a bad link), e.g. ``2x30/pc/cv0``, ``2x30/slow5``."""
+    parts = name.split("/")
+    base = parts[0] + ("/pc" if "pc" in parts[1:] else "")
+    threads = slow = None
+    for part in parts[1:]:
+        if part == "pc":
+            continue
+        if part.startswith(CV_SUFFIX[1:]) and part[len(CV_SUFFIX) - 1:].isdigit():
+            threads = int(part[len(CV_SUFFIX) - 1:])
+        elif part.startswith(SLOW_SUFFIX[1:]) and _is_number(part[len(SLOW_SUFFIX) - 1:]):
+            slow = float(part[len(SLOW_SUFFIX) - 1:])
+        else:
+            raise KagamiError(f"--configs: {name!r}: unknown part {part!r}; after the rate give /pc, "
+                              f"{CV_SUFFIX}N (N OpenCV threads per process) or {SLOW_SUFFIX}F (a consumer "
+                              "reading F messages a second)")
     if base not in CONFIGS:
         raise KagamiError(f"--configs: unknown {name!r}; choose from {', '.join(CONFIGS)}, each optionally "
-                          f"followed by {CV_SUFFIX}N (N OpenCV threads per process, 0: OpenCV's default)")
-    return (*CONFIGS[base], threads)
+                          f"followed by {CV_SUFFIX}N and {SLOW_SUFFIX}F")
+    return RunConfig(*CONFIGS[base], threads, slow)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        return float(text) > 0
+    except ValueError:
+        return False
 
 
 def write_graph(folder: Path, cameras_file: str, replicas: str, port_offset: int,
@@ -118,6 +146,32 @@ def write_graph(folder: Path, cameras_file: str, replicas: str, port_offset: int
     path = folder / "pipeline.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path
+
+
+class SlowTap:
+    """A consumer of frames and skeletons that reads at most ``fps`` messages a second (a slow
+    renderer, a tap over a bad link), in a background thread, connected before the pipeline starts
+    so its queues are full throughout: what it costs the pipeline is the difference to the same
+    configuration without it, measured from the same start (the same phase of the studio's script)."""
+
+    def __init__(self, graph: Graph, cameras: list[str], fps: float):
+        self.read, self.period = 0, 1.0 / fps
+        self._stop = threading.Event()
+        endpoints = graph.connect_endpoints("frames", cameras) + graph.connect_endpoints("skeleton", cameras)
+        self._sub = Subscriber(endpoints, ["frames", "skeleton"], hwm=4)
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            if self._sub.wait(0.1) and self._sub.recv_frames_nowait() is not None:
+                self.read += 1
+                self._stop.wait(self.period)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        self._sub.close()
 
 
 class Collector:
@@ -192,13 +246,15 @@ def export_video(folder: Path, cameras_file: str, seconds: float = 12.0) -> Path
 
 def measure(config: str, duration_s: float, warmup_s: float, port_offset: int, without: str | None,
             folder: Path, source: str = "studio", renderer_nice: int | None = None) -> Result:
-    cameras_file, fps, replicas, opencv_threads = parse_config(config)
-    path = write_graph(folder, cameras_file, replicas, port_offset, renderer_nice, opencv_threads)
+    run = parse_config(config)
+    cameras_file, fps, replicas = run.cameras_file, run.fps, run.replicas
+    path = write_graph(folder, cameras_file, replicas, port_offset, renderer_nice, run.opencv_threads)
     graph = Graph.load(path)
     from kagami.runtime.cameras import CameraRig
 
     cams = CameraRig.load(graph.resolve_path(graph.default_cameras)).names
     collector = Collector(graph, cams)
+    tap = SlowTap(graph, cams, run.slow_fps) if run.slow_fps else None
     argv = [sys.executable, "-m", "kagami.cli.main", "up", "--pipeline", str(path), "--no-table",
             "--set", f"capture.rate={fps:g}", "--duration", str(warmup_s + duration_s + 120)]
     if without:
@@ -222,7 +278,10 @@ def measure(config: str, duration_s: float, warmup_s: float, port_offset: int, w
         t1 = time.monotonic()
         after = {k: dict(v) for k, v in collector.beats.items()}
         cpu1 = {k: _cpu_s(v["pid"]) for k, v in after.items()}
+        slow_read = tap.read if tap is not None else 0
     finally:
+        if tap is not None:
+            tap.close()
         if up.poll() is None:
             os.killpg(up.pid, signal.SIGTERM)
             try:
@@ -241,7 +300,7 @@ def measure(config: str, duration_s: float, warmup_s: float, port_offset: int, w
                   latency_ms=[(tr[-1][2] - stamp) / 1e6 for _, _, stamp, tr in rows], hops=_hops(rows),
                   skeletons=len(rows), lost_ticks=lost,
                   dropped={k: after[k]["dropped"] - before[k]["dropped"] for k in same}, cpu_pct=cpu,
-                  load=os.getloadavg()[0])
+                  load=os.getloadavg()[0], slow_read=slow_read)
 
 
 def report(results: list[Result]) -> str:
@@ -265,6 +324,8 @@ def report(results: list[Result]) -> str:
             f"{k} {v:.0f} ({10 * v / rate:.1f})" for k, v in sorted(r.cpu_pct.items())))
         drops = {k: v for k, v in r.dropped.items() if v}
         lines.append(f"{r.config} drops per process: " + (", ".join(f"{k} {v}" for k, v in drops.items()) or "none"))
+        if r.slow_read:
+            lines.append(f"{r.config} slow consumer: read {r.slow_read} messages of frames and skeletons in all")
     return "\n".join(lines)
 
 
@@ -274,7 +335,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--configs", default=",".join(CONFIGS),
                    help=f"comma-separated, from {', '.join(CONFIGS)} (/pc: one tracker process per camera), "
                         f"each optionally with {CV_SUFFIX}N: N OpenCV threads per process instead of the graph's "
-                        "opencv_threads (0: OpenCV's own pool, one thread per core)")
+                        f"opencv_threads (0: OpenCV's own pool, one thread per core), and {SLOW_SUFFIX}F: a consumer "
+                        "of frames and skeletons reading F messages a second (2x30,2x30/slow5: what a slow "
+                        "consumer costs)")
     p.add_argument("--duration", type=float, default=20.0, help="measured seconds per configuration")
     p.add_argument("--warmup", type=float, default=6.0, help="seconds after the first skeleton before measuring")
     p.add_argument("--without", help="services not to run (passed to kagami up --without), e.g. renderer")

@@ -6,7 +6,7 @@ from __future__ import annotations
 import cv2
 import pytest
 
-from kagami.launch.bench_pipeline import Result, _hops, parse_config, report
+from kagami.launch.bench_pipeline import Result, RunConfig, _hops, parse_config, report
 from kagami.launch.bench_pipeline_plot import plot
 from kagami.runtime.errors import KagamiError
 
@@ -44,11 +44,14 @@ def test_report_gives_ratios_to_the_first_configuration_and_counts_drops_before_
     assert img is not None and img.shape[1] == 1100 and (img < 250).any()
 
 
-def test_configuration_names_give_rig_rate_replicas_and_opencv_threads():
-    assert parse_config("2x30") == ("studio.yaml", 30.0, "single", None)
-    assert parse_config("4x30/pc/cv0") == ("studio4.yaml", 30.0, "per_camera", 0)
-    assert parse_config("2x60/cv2") == ("studio.yaml", 60.0, "single", 2)
+def test_configuration_names_give_rig_rate_replicas_opencv_threads_and_a_slow_consumer():
+    assert parse_config("2x30") == RunConfig("studio.yaml", 30.0, "single", None, None)
+    assert parse_config("4x30/pc/cv0") == RunConfig("studio4.yaml", 30.0, "per_camera", 0, None)
+    assert parse_config("2x60/cv2/slow5") == RunConfig("studio.yaml", 60.0, "single", 2, 5.0)
+    assert parse_config("2x30/slow2.5/pc").replicas == "per_camera"
     with pytest.raises(KagamiError, match="unknown '3x30'"):
         parse_config("3x30")
-    with pytest.raises(KagamiError, match="thread count"):
+    with pytest.raises(KagamiError, match="unknown part 'cvx'"):
         parse_config("2x30/cvx")
+    with pytest.raises(KagamiError, match="unknown part 'slow0'"):
+        parse_config("2x30/slow0")

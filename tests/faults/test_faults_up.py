@@ -203,7 +203,10 @@ def test_a_slow_consumer_of_frames_and_skeletons_does_not_slow_the_skeleton(run)
          for name, a in (("unthrottled", fast), ("5 fps consumer", slow))}
     text = "; ".join(f"{k}: p50 {v[0]:.1f} ms, p99 {v[1]:.1f} ms, {v[2]:.1f} skeletons/s" for k, v in p.items())
     ratio = p["5 fps consumer"][1] / p["unthrottled"][1]
-    print(f"\nskeleton latency, capture -> skeleton: {text}; p99 ratio {ratio:.2f} (goal <= 1.20)")
+    # the two windows are different parts of the studio's script (its load changes with the scene):
+    # `kagami bench pipeline --configs 2x30,2x30/slow5` measures the ratio from the same start
+    print(f"\nskeleton latency, capture -> skeleton: {text}; p99 ratio {ratio:.2f} (goal <= 1.20; windows "
+          "of different scene phases, see kagami bench pipeline --configs 2x30,2x30/slow5)")
     log.warning("slow consumer: %s; p99 ratio %.2f", text, ratio)
     assert read <= 5 * (window_s + 4) + 5, f"the stand-in sink was not slow: {out}"
     # what is asserted is that the pipeline kept going; the latency ratio is a figure (load-dependent)
