@@ -23,12 +23,16 @@ import numpy as np
 PERMUTATIONS = [p for p in itertools.permutations(range(3)) if p != (0, 1, 2)]
 
 
-def _reprojection(cam, point: np.ndarray, pixel: np.ndarray) -> float:
-    if not (np.isfinite(point).all() and np.isfinite(pixel).all()):
-        return np.nan
-    if cam.world_to_camera(point[None])[0, 2] <= 0:
-        return np.inf
-    return float(np.linalg.norm(cam.project(point[None])[0] - pixel))
+def _reprojection_matrix(cam, points: np.ndarray, pixels: np.ndarray) -> np.ndarray:
+    """(3, 3) error (px) of each of this view's pixels ``pixels`` (3, 2) against each point
+    ``points`` (3, 3): ``[p, q]`` = pixel p to point q; NaN where either is missing, inf where the
+    point lies behind the camera."""
+    proj = cam.project(points)                                   # (3, 2), NaN behind or missing
+    behind = np.isfinite(points).all(axis=1) & ~(cam.world_to_camera(points)[:, 2] > 0)
+    err = np.linalg.norm(pixels[:, None, :] - proj[None, :, :], axis=2)
+    err[:, behind] = np.inf
+    err[~np.isfinite(pixels).all(axis=1)] = np.nan
+    return err
 
 
 def agree_labels(triangulator, cameras, px: np.ndarray, conf: np.ndarray, max_px: float = 3.0,
@@ -44,6 +48,10 @@ def agree_labels(triangulator, cameras, px: np.ndarray, conf: np.ndarray, max_px
     seen = np.isfinite(px).all(axis=2)                         # (3, V)
     if V < 3 or (seen.sum(axis=1) >= 3).sum() == 0:
         return px, conf, []
+    whole = triangulator.solve(px, conf)
+    fits = np.where(seen, whole.view_residual_px, 0.0)
+    if (whole.used == seen).all() and np.nan_to_num(fits, nan=np.inf).max() <= 0.5 * max_px:
+        return px, conf, []          # every view agrees with all the others: nothing to permute
     px, conf = px.copy(), conf.copy()
     changed = []
     for v in range(V):
@@ -54,7 +62,7 @@ def agree_labels(triangulator, cameras, px: np.ndarray, conf: np.ndarray, max_px
         if (np.isfinite(others).all(axis=2).sum(axis=1) < 2).all():
             continue
         pts = triangulator.solve(others, conf).points                # (3, 3)
-        err = np.array([[_reprojection(cameras[v], pts[q], px[p, v]) for q in range(3)] for p in range(3)])
+        err = _reprojection_matrix(cameras[v], pts, px[:, v])
         own = [err[p, p] for p in range(3) if seen[p, v] and np.isfinite(err[p, p])]
         if not own or max(own) <= 0.5 * max_px:
             continue
