@@ -79,7 +79,10 @@ def test_one_picture_in_flight_per_stream_and_the_newest_next(live):
 
     asyncio.run(main())
     stats = json.loads(urllib.request.urlopen(server.url + "stats.json", timeout=5).read())
-    assert stats["latency"]["room"] == {"n": 3, "p50_ms": 20.0, "p90_ms": 28.0}
+    room = stats["latency"]["room"]
+    assert {k: room[k] for k in ("n", "p50_ms", "p90_ms")} == {"n": 3, "p50_ms": 20.0, "p90_ms": 28.0}
+    # the server's share: when the pictures were ready in the hub, and sent, after their capture stamp
+    assert room["at_ready_p50_ms"] >= 0 and room["at_send_p50_ms"] >= 0, room
     assert urllib.request.urlopen(server.url + "snapshot.jpg", timeout=5).read() == b"pic7"
 
 
