@@ -100,7 +100,9 @@ function showStatus(s){
   $("selector").querySelector("span").textContent = sel ? sel.text : "";
   $("selector").querySelector(".bar div").style.width = (100 * fill).toFixed(0) + "%";
   const r = (s.latency || {}).room;
-  $("lat").textContent = r ? "capture → browser p50 " + r.p50_ms.toFixed(0) + " ms" : "";
+  $("lat").textContent = r ? "capture → browser p50 " + r.p50_ms.toFixed(0) + " ms" +
+    (r.at_ready_p50_ms != null ? " (rendered " + r.at_ready_p50_ms.toFixed(0) + ", sent " +
+     (r.at_send_p50_ms != null ? r.at_send_p50_ms.toFixed(0) : "–") + ")" : "") : "";
 }
 function connect(){
   ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws");
