@@ -54,8 +54,15 @@ def test_stages_that_start_after_the_first_tick_passed_still_get_every_tick(kaga
         _collect(skeleton, seqs, time.monotonic() + 1.0)
         code, log = capture.wait(10)
         assert code == 0, log
-        assert "reported nothing within" not in log, log   # the handshake did not give up
-        assert sorted(set(seqs)) == list(range(FRAMES)), seqs   # every tick, tick 0 included
+        assert "reported nothing within" not in log, log   # the handshake did not give up: tick 0 got through
+        # rate max, window 1: each tick went out only once the previous one reached the end of the
+        # pipeline (the late stages' scene or skeleton); a lost tick would have stalled the source
+        assert "took nothing for" not in log and f"done, {FRAMES} tick(s) published" in log, log
+        # this test's own subscriber joined the late pose synthesiser's socket as late as any client
+        # (ZeroMQ reconnects every 100 ms): the first skeletons may pass before it is connected, but
+        # from its first one on it got every tick to the last
+        got = sorted(set(seqs))
+        assert got and got == list(range(got[0], FRAMES)), seqs
         assert all(p.proc.poll() is None for p in early + late)
     finally:
         effectors.close()
