@@ -96,15 +96,12 @@ class LiveHub:
         or a camera frame with its blobs), and capture to the server sending it."""
         with self._lock:
             samples = {k: np.asarray(v, dtype=np.float64) for k, v in self._latency.items() if v}
-            sent = {k: float(np.percentile(np.asarray(v, dtype=np.float64), 50))
-                    for k, v in self._at_send.items() if v}
-            ready = {k: float(np.percentile(np.asarray(v, dtype=np.float64), 50))
-                     for k, v in self._at_ready.items() if v}
+            shares = {key: {k: float(np.percentile(np.asarray(v, dtype=np.float64), 50)) for k, v in d.items() if v}
+                      for key, d in (("at_ready_p50_ms", self._at_ready), ("at_send_p50_ms", self._at_send))}
         out = {k: {"n": int(a.size), "p50_ms": round(float(np.percentile(a, 50)), 2),
                    "p90_ms": round(float(np.percentile(a, 90)), 2)} for k, a in samples.items()}
         for k, v in out.items():
-            if k in ready:
-                v["at_ready_p50_ms"] = round(ready[k], 2)
-            if k in sent:
-                v["at_send_p50_ms"] = round(sent[k], 2)
+            for key, p50 in shares.items():
+                if k in p50:
+                    v[key] = round(p50[k], 2)
         return out
