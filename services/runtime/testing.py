@@ -11,13 +11,18 @@ from __future__ import annotations
 
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 from typing import Iterable, Iterator
+
+import yaml
 
 from .messages import Message, decode, encode
 from .node import BaseNode
+from .paths import config_dir
 
 
 def make_message(topic: str, schema: str, body: dict, seq: int = 0, stamp_ns: int | None = None,
@@ -163,3 +168,50 @@ def wait_for(predicate, timeout: float, interval: float = 0.05, what: str = "con
             return value
         time.sleep(interval)
     raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+# --- a private copy of the graph: a test's pipeline never meets another run's -----------------
+EPHEMERAL_PORTS_FROM = 32768   # Linux's default ip_local_port_range starts here: outgoing connections' ports
+
+
+def _bindable(port: int) -> bool:
+    with socket.socket() as s:
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
+
+
+def private_pipeline(folder: Path, replicas: int = 4) -> Path:
+    """Write ``folder/pipeline.yaml``: config/pipeline.yaml with every port moved by one offset under
+    which none of them (nor those of ``replicas`` per-camera replicas, ``port + 100*k``) is bound now,
+    and the camera file's path made absolute.
+
+    Offsets are multiples of 1000 from 5000, tried from one picked by the pid, and keep every port
+    under the kernel's ephemeral range: there a port free now can be any outgoing connection's local
+    port a moment later (a test once failed on ``Address already in use`` for that reason)."""
+    doc = yaml.safe_load((config_dir() / "pipeline.yaml").read_text())
+    cameras = Path(doc.get("cameras", "cameras/studio.yaml"))
+    if not cameras.is_absolute():
+        cameras = next((base / cameras for base in (config_dir(), config_dir().parent) if (base / cameras).exists()),
+                       cameras)
+    doc["cameras"] = str(cameras)
+    base = [int(s["status_port"]) for s in doc["services"].values()]
+    base += [int(o["port"]) + 100 * k for s in doc["services"].values()
+             for o in (s.get("outputs") or {}).values() for k in range(replicas)]
+    offsets = list(range(5000, EPHEMERAL_PORTS_FROM - max(base), 1000))
+    start = os.getpid() % len(offsets)
+    for offset in offsets[start:] + offsets[:start]:
+        if all(_bindable(port + offset) for port in base):
+            break
+    else:
+        raise RuntimeError(f"no block of free ports under {EPHEMERAL_PORTS_FROM} for a private pipeline "
+                           f"(tried offsets {offsets[0]}-{offsets[-1]}): stop other pipelines on this machine")
+    for spec in doc["services"].values():
+        spec["status_port"] = int(spec["status_port"]) + offset
+        for out in (spec.get("outputs") or {}).values():
+            out["port"] = int(out["port"]) + offset
+    path = Path(folder) / "pipeline.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path

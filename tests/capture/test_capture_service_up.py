@@ -21,7 +21,7 @@ N = 30
 
 def pipeline(tmp_path: Path, delay_s: float) -> Path:
     """capture -> a slow stand-in sink, on free-ish ports (other runs may use the default ones)."""
-    base = random.Random(os.getpid()).randrange(20000, 40000, 10)
+    base = random.Random(os.getpid()).randrange(20000, 32000, 10)  # under the ephemeral range (32768+)
     doc = {
         "cameras": str(HERE.parents[1] / "config" / "cameras" / "studio.yaml"), "bind_host": "127.0.0.1",
         "heartbeat_s": 0.5,

@@ -5,7 +5,7 @@ from pathlib import Path
 from kagami.renderer.gl import pyrender_module
 
 pyrender_module()
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # pipeline_copy, browser helpers
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # the browser helper
 
 
 def pose_synthesiser():

@@ -15,10 +15,9 @@ import numpy as np
 import pytest
 
 from kagami.runtime.paths import project_root
-from kagami.runtime.testing import KagamiProcess, run_kagami
+from kagami.runtime.testing import KagamiProcess, private_pipeline, run_kagami
 
 from browser import Browser, chromium_path, free_port
-from pipeline_copy import shifted_pipeline
 
 pytestmark = pytest.mark.slow
 SERVICES = ["capture", "blob-tracker", "triangulator", "pose-synthesiser", "renderer"]
@@ -57,7 +56,7 @@ def _open_live_view(url: str, up: KagamiProcess) -> Browser:
 def test_live_view_in_chromium_while_the_pipeline_runs(tmp_path):
     if chromium_path() is None:
         pytest.skip("chromium is not installed (apt-get install chromium; scripts/setup.sh does it as root)")
-    pipeline = shifted_pipeline(tmp_path)
+    pipeline = private_pipeline(tmp_path)
     web_port = free_port()
     video = tmp_path / "run.mp4"
     up = KagamiProcess("up", "--pipeline", str(pipeline), "--no-table", "--duration", "150", "--scenario", "tea",
@@ -135,7 +134,7 @@ def test_live_view_latency_with_a_camera_like_source(tmp_path):
     code, out = run_kagami("studio", "export", "--scenario", "tea", "--codec", "mjpg", "--seconds", "8",
                            "-o", str(clip), timeout=180)
     assert code == 0, out
-    pipeline = shifted_pipeline(tmp_path)
+    pipeline = private_pipeline(tmp_path)
     web_port = free_port()
     up = KagamiProcess("up", "--pipeline", str(pipeline), "--no-table", "--duration", "120",
                        "--source", f"video:{clip}", "--loop", "--set", f"renderer.web_port={web_port}",

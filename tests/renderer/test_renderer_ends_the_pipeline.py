@@ -11,15 +11,14 @@ from kagami.capture.video import VideoFolderWriter
 from kagami.runtime.cameras import CameraRig
 from kagami.runtime.config import Graph
 from kagami.runtime.paths import config_dir
-from kagami.runtime.testing import run_kagami
+from kagami.runtime.testing import private_pipeline, run_kagami
 
-from pipeline_copy import shifted_pipeline
 
 N = 24
 
 
 def test_the_renderer_is_the_sink_families_end(tmp_path):
-    graph = Graph.load(shifted_pipeline(tmp_path))
+    graph = Graph.load(private_pipeline(tmp_path))
     running = ["capture", "blob-tracker", "triangulator", "pose-synthesiser", "renderer"]
     assert graph.sink_families(running) == ["view"]
     assert graph.sink_families(["capture", "renderer"]) == ["view"]
@@ -34,7 +33,7 @@ def test_rate_max_follows_the_renderer_and_loses_no_tick(tmp_path):
         for i in range(N):
             writer.write({c.name: rng.integers(0, 255, (480, 640, 3), dtype=np.uint8) for c in rig}, None)
     video = tmp_path / "run.avi"
-    code, out = run_kagami("up", "--no-table", "--pipeline", str(shifted_pipeline(tmp_path)),
+    code, out = run_kagami("up", "--no-table", "--pipeline", str(private_pipeline(tmp_path)),
                            "--source", f"video:{tmp_path / 'clip'}", "--rate", "max", "--only", "capture,renderer",
                            "--set", "renderer.web=false", "--set", "renderer.width=320", "--set", "renderer.height=240",
                            "--video", str(video), timeout=150)
