@@ -1,16 +1,22 @@
 """Labels that agree across three or more views: a view whose labels are permuted is corrected.
 
 One tracker can mislabel its view (the hands swapped after a crossing it could not follow, a hand
-taken for the face) while the others are right.  The per-point view rejection of
-:mod:`.triangulate` would then drop that view's blob from each point at best, or, when two wrong
-blobs happen to agree with one right one, combine them.  :func:`agree_labels` looks at each view in
-turn before the solve: the other views alone triangulate face and hands; the view's own blobs are
-reprojected against those points under every permutation of the three labels; if a permutation
-other than the identity fits clearly better (the identity off by more than half ``max_px``
-somewhere; over the labels it moves, the permutation within ``max_px`` each and its summed
-reprojection error under ``ratio`` times the identity's), the view's labels are permuted
-accordingly (counted by the caller).  With
-two views there is no majority: nothing is changed.
+taken for the face, or all three labels rotated: a user who walked out of a view and came back in
+face first) while the others are right.  The per-point view rejection of :mod:`.triangulate` would
+then drop that view's blob from each point at best, or, when two wrong blobs happen to agree with
+one right one, combine them.  :func:`agree_labels` looks at each view in turn before the solve: the
+other views alone triangulate face and hands; the view's own blobs are reprojected against those
+points under every permutation of the three labels.  A label a permutation moves is *checked* when
+its blob reprojects within ``max_px`` of the others' point for its new label, or, where only one
+other view sees that label (no point to reproject against), when the two views' rays meet (their
+two-view triangulation within ``max_px``); a blob moved to a label no other view sees cannot be
+checked and is left out.  A permutation is taken when it checks at least one label, fails none,
+leaves no blob out that fitted its own label, and clearly fits better (the identity off by more than
+half ``max_px`` somewhere; the checked labels' summed error under ``ratio`` times what they had under
+their own labels); of several, the one checking the most labels against the others' points wins,
+then the one checking the most labels, then the largest gain (a blob the others' points place
+outweighs two rays that happen to meet).  The view's labels are then permuted
+accordingly (counted by the caller).  With two views there is no majority: nothing is changed.
 
 Shapes: ``P`` = 3 labels (face, left_hand, right_hand), ``V`` views; pixels (P, V, 2), NaN = not seen.
 """
@@ -66,26 +72,60 @@ def agree_labels(triangulator, cameras, px: np.ndarray, conf: np.ndarray, max_px
         own = [err[p, p] for p in range(3) if seen[p, v] and np.isfinite(err[p, p])]
         if not own or max(own) <= 0.5 * max_px:
             continue
-        best, best_gain = None, None
+        best, best_rank, best_left_out = None, None, ()
         for perm in PERMUTATIONS:        # label p of this view is really label perm[p]
             moved = [p for p in range(3) if seen[p, v] and perm[p] != p]
             if not moved:
                 continue
-            e = [err[p, perm[p]] for p in moved]
-            if any(not np.isfinite(x) or x > max_px for x in e):
+            checked = _checked_errors(triangulator, px, conf, seen, v, err, moved, perm)
+            if checked is None:
                 continue
-            before = float(np.nansum([err[p, p] for p in moved]))
-            if not np.sum(e) < ratio * before:
+            e, left_out = checked
+            if not e or any(np.isfinite(err[p, p]) and err[p, p] <= max_px for p in left_out):
                 continue
-            if best_gain is None or before - np.sum(e) > best_gain:
-                best, best_gain = perm, before - float(np.sum(e))
+            if any(not np.isfinite(x) or x > max_px for x in e.values()):
+                continue
+            before = float(np.nansum([err[p, p] for p in e]))
+            if not sum(e.values()) < ratio * before:
+                continue
+            rank = (sum(np.isfinite(err[p, perm[p]]) for p in e), len(e), before - float(sum(e.values())))
+            if best_rank is None or rank > best_rank:
+                best, best_rank, best_left_out = perm, rank, left_out
         if best is None:
             continue
         new_px, new_conf = np.full_like(px[:, v], np.nan), np.zeros_like(conf[:, v])
         for p in range(3):
-            if seen[p, v]:
+            if seen[p, v] and p not in best_left_out:
                 new_px[best[p]], new_conf[best[p]] = px[p, v], conf[p, v]
         px[:, v], conf[:, v] = new_px, new_conf
         seen[:, v] = np.isfinite(new_px).all(axis=1)
         changed.append(v)
     return px, conf, changed
+
+
+def _checked_errors(triangulator, px: np.ndarray, conf: np.ndarray, seen: np.ndarray, v: int,
+                    err: np.ndarray, moved: list[int], perm) -> tuple[dict[int, float], list[int]] | None:
+    """``({moved label: its error under its new label, px}, [labels left out])`` for view ``v``'s
+    labels ``moved`` by ``perm``: against the other views' point (``err``) where they have one; where
+    exactly one other view sees the new label, the two views' two-view triangulation residual; a
+    label moved to what no other view sees is left out.  None when two or more other views see the
+    new label but gave no point (they disagree: nothing to check against)."""
+    errors, left_out = {}, []
+    for p in moved:
+        q = perm[p]
+        if np.isfinite(err[p, q]) or np.isinf(err[p, q]):
+            errors[p] = float(err[p, q])
+            continue
+        partners = [w for w in np.flatnonzero(seen[q]) if w != v]
+        if not partners:
+            left_out.append(p)
+        elif len(partners) == 1:
+            pair = np.full_like(px, np.nan)
+            pair[q, v], pair[q, partners[0]] = px[p, v], px[q, partners[0]]
+            pair_conf = np.zeros_like(conf)
+            pair_conf[q, v], pair_conf[q, partners[0]] = conf[p, v], conf[q, partners[0]]
+            res = triangulator.solve(pair, pair_conf, reject=False).view_residual_px[q, v]
+            errors[p] = float(res) if np.isfinite(res) else np.inf
+        else:
+            return None
+    return errors, left_out

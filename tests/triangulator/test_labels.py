@@ -62,3 +62,59 @@ def test_three_views_two_cameras_plus_one_adding_a_camera_never_hurts():
     two, _ = _run(rig2, None, agree=True)
     three, _ = _run(rig3, "cam2", agree=True)
     assert (three <= two + 0.001).all()
+
+
+def _views(rig, truth, edit, rng):
+    """{camera: (pixels (3, 2), confidence (3,))} of ``truth`` (3, 3) with 0.5 px of noise (about 1 cm in 3D from two of the room rig's far views), after
+    ``edit[camera]`` (label -> the truth label whose pixel it reports, or None: not reported)."""
+    names = {"face": 0, "left_hand": 1, "right_hand": 2}
+    blobs = {}
+    for cam in rig:
+        true_px = cam.project(truth) + rng.normal(0.0, 0.5, (3, 2))
+        px, conf = true_px.copy(), np.full(3, 0.9)
+        for label, source in edit.get(cam.name, {}).items():
+            k = names[label]
+            px[k] = np.nan if source is None else true_px[names[source]]
+            conf[k] = 0.0 if source is None else 0.9
+        blobs[cam.name] = (px, conf)
+    return blobs
+
+
+@pytest.mark.parametrize("rig_name,bad,blind", [("studio3", "cam2", "cam1"), ("studio3", "cam0", "cam2"),
+                                                ("room3", "cam0", "cam1")])
+def test_a_view_with_rotated_labels_gives_its_hand_where_one_other_view_sees_it(rig_name, bad, blind):
+    """A user who walked out of a view and back in face first: that view's right-hand track took
+    the face, its left-hand track the right hand, its face track is lost.  The one other view that
+    sees the right hand and this view's blob under the wrong label still make the right hand (their
+    rays meet), and the wrong labels are never combined (captured motion, issue 9)."""
+    rig = CameraRig.load(config_dir() / "cameras" / f"{rig_name}.yaml")
+    rng = np.random.default_rng(3)
+    core = EffectorsCore(rig)
+    edit = {blind: {"right_hand": None}, bad: {"face": None, "left_hand": "right_hand", "right_hand": "face"}}
+    v_bad, v_blind = rig.names.index(bad), rig.names.index(blind)
+    for _ in range(20):
+        t = TRUTH + rng.normal(0.0, 0.05, TRUTH.shape)
+        tri = core.points(_views(rig, t, edit, rng))
+        assert np.linalg.norm(tri.points[2] - t[2]) < 0.025, "the right hand, from one view and the rotated one"
+        assert set(np.flatnonzero(tri.used[2])) == set(range(3)) - {v_blind}
+        assert np.linalg.norm(tri.points[1] - t[1]) < 0.025 and not tri.used[1, v_bad]
+    assert core.relabelled_views == 20
+
+
+@pytest.mark.parametrize("rig_name", ["studio3", "room3"])
+def test_a_rotated_view_is_placed_by_the_others_points_before_two_rays_that_meet(rig_name):
+    """The rotated view's left-hand blob (really the right hand) also meets the one other view's
+    left hand somewhere along its epipolar line; the right hand the two other views triangulate
+    says what it is, so no left hand is made from it."""
+    rig = CameraRig.load(config_dir() / "cameras" / f"{rig_name}.yaml")
+    rng = np.random.default_rng(4)
+    core = EffectorsCore(rig)
+    edit = {"cam0": {"face": None, "left_hand": "right_hand", "right_hand": "face"},
+            "cam1": {"face": None},
+            "cam2": {"left_hand": None}}
+    for _ in range(20):
+        t = TRUTH + rng.normal(0.0, 0.05, TRUTH.shape)
+        tri = core.points(_views(rig, t, edit, rng))
+        assert np.linalg.norm(tri.points[2] - t[2]) < 0.025
+        assert np.linalg.norm(tri.points[0] - t[0]) < 0.025, "the face, from cam2 and cam0's blob"
+        assert not np.isfinite(tri.points[1]).all() or np.linalg.norm(tri.points[1] - t[1]) < 0.025
