@@ -16,6 +16,7 @@ monitor) and reconnects, so only what is sent during the reconnect is lost.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from typing import Iterable
 
@@ -184,9 +185,12 @@ class Subscriber:
                 self._lost.pop(endpoint, None)
 
     def wait(self, timeout_s: float) -> bool:
-        """True when a message is ready within ``timeout_s`` seconds."""
+        """True when a message is ready within ``timeout_s`` seconds (rounded up to the next
+        millisecond, ZeroMQ's unit: rounded down, the last fraction of a millisecond of every wait
+        became ``poll(0)`` calls in a loop, a busy wait that cost a stage polling every 5 ms a
+        fifth of a core)."""
         self._read_monitor()
-        return bool(self._poller.poll(max(0, int(timeout_s * 1000))))
+        return bool(self._poller.poll(max(0, math.ceil(timeout_s * 1000))))
 
     def recv_frames_nowait(self):
         """The next message's frames (zmq.Frame list, uncopied), or None if none is queued."""
