@@ -65,8 +65,9 @@ def test_three_views_two_cameras_plus_one_adding_a_camera_never_hurts():
 
 
 def _views(rig, truth, edit, rng):
-    """{camera: (pixels (3, 2), confidence (3,))} of ``truth`` (3, 3) with 0.5 px of noise (about 1 cm in 3D from two of the room rig's far views), after
-    ``edit[camera]`` (label -> the truth label whose pixel it reports, or None: not reported)."""
+    """{camera: (pixels (3, 2), confidence (3,))} of ``truth`` (3, 3) with 0.5 px of noise (about
+    1 cm in 3D from two of the room rig's far views), after ``edit[camera]`` (label -> the truth
+    label whose pixel it reports, or None: not reported)."""
     names = {"face": 0, "left_hand": 1, "right_hand": 2}
     blobs = {}
     for cam in rig:
