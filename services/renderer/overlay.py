@@ -57,7 +57,9 @@ class CameraOverlay:
         adding to them).  ``width`` > 0: the picture is first scaled to that width (pixels)."""
         h0, w0 = image.shape[:2]
         k = width / w0 if 0 < width < w0 else 1.0
-        out = (cv2.resize(image, (width, max(1, round(h0 * k))), interpolation=cv2.INTER_AREA) if k != 1.0
+        # bilinear: at the live view's 0.75x a fifth of INTER_AREA's cost (which was a tenth of the
+        # renderer process's time), and the overlays are drawn after it, sharp
+        out = (cv2.resize(image, (width, max(1, round(h0 * k))), interpolation=cv2.INTER_LINEAR) if k != 1.0
                else np.array(image, copy=True))
         h, w = out.shape[:2]
         scale = max(0.35, w / 1000.0)

@@ -61,6 +61,7 @@ class LiveServer:
         self.port = port
         self.camera_period = 1.0 / camera_fps if camera_fps > 0 else 0.0
         self._loop: asyncio.AbstractEventLoop | None = None
+        self._wake_pending = False
         self._thread: threading.Thread | None = None
         self._runner = None
         self._clients: set = set()
@@ -96,7 +97,7 @@ class LiveServer:
         if failure:
             raise ConfigError(f"the live view cannot listen on {self.host}:{self.port} ({failure[0]}); "
                               "set another port with --set renderer.web_port=N (0: any free port)")
-        self.hub.set_waker(lambda: self._loop.call_soon_threadsafe(self._wake_all))
+        self.hub.set_waker(self._wake_from_bus)
         sys.setswitchinterval(min(sys.getswitchinterval(), GIL_SWITCH_S))
         return self.url
 
@@ -122,7 +123,17 @@ class LiveServer:
         await site.start()
         self.port = site._server.sockets[0].getsockname()[1]
 
+    def _wake_from_bus(self) -> None:
+        """Called by the bus loop at every new picture or status: one wake of the server's loop is
+        scheduled at a time (each ``call_soon_threadsafe`` writes to the loop's self-pipe; a picture
+        put while a wake is pending is sent by that wake)."""
+        if self._wake_pending:
+            return
+        self._wake_pending = True
+        self._loop.call_soon_threadsafe(self._wake_all)
+
     def _wake_all(self) -> None:
+        self._wake_pending = False    # first: a picture put from now on schedules the next wake
         for client in self._clients:
             client["wake"].set()
 
@@ -149,7 +160,9 @@ class LiveServer:
     async def _ws(self, request):
         from aiohttp import WSMsgType, web
 
-        ws = web.WebSocketResponse(heartbeat=10.0, max_msg_size=1 << 20)
+        # no permessage-deflate: the pictures are JPEG (nothing to gain) and aiohttp deflates large
+        # messages in a worker thread, a hop and a copy per picture on the render loop's two cores
+        ws = web.WebSocketResponse(heartbeat=10.0, max_msg_size=1 << 20, compress=False)
         await ws.prepare(request)
         client = _Client(ws)
         self._clients.add(client)
