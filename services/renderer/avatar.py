@@ -14,7 +14,7 @@ import numpy as np
 from kagami.runtime.body import HANDS, Skeleton
 
 from .drawing import InstancedGroup, MeshPool
-from .geometry import frame_z, quat_wxyz_to_matrix, rotate, unit
+from .geometry import cross3, frame_z, quat_wxyz_to_matrix, rotate, unit
 
 SKIN = (0.93, 0.74, 0.62, 1.0)
 SHIRT = (0.25, 0.42, 0.70, 1.0)
@@ -127,7 +127,7 @@ class Avatar:
               (0.85 * float(radii["torso_half_width"]), float(radii["torso_half_depth"]), 1.9 * half_height))
         head = frame_z(unit(joints["head"] - joints["neck"]), across)
         place("head", joints["head"], head, radii["head_radii"])
-        forward = np.cross(head[:, 0], head[:, 2])     # x (person's left) x up = the way the face looks
+        forward = cross3(head[:, 0], head[:, 2])     # x (person's left) x up = the way the face looks
         for side, sign in (("left", 1.0), ("right", -1.0)):
             eye = joints["head"] + head @ np.array([sign * 0.032, 0.0, 0.02]) * scale + forward * 0.088 * scale
             place(f"eye/{side}", eye, np.eye(3), (0.012 * scale,) * 3)
@@ -146,7 +146,7 @@ class Avatar:
         R = frame_z(along, palm_normal)                    # local x: the palm normal
         w, t, length = radii["hand_radii"]
         self.place(f"{hand}/palm", centre, R, (t, w, length))
-        across = np.cross(along, palm_normal)              # the knuckle line (R's local y)
+        across = cross3(along, palm_normal)              # the knuckle line (R's local y)
         spread = float(fingers.get("spread", 0.0)) if isinstance(fingers, dict) else 0.0
         for i, finger in enumerate(FINGERS):
             angles = fingers.get(finger) if isinstance(fingers, dict) else None
@@ -158,7 +158,7 @@ class Avatar:
                 offset = (i - 2.5) * 0.5 * w * 0.75
                 base = centre + along * length * 0.92 + across * offset
                 direction = rotate(along, palm_normal, (i - 2.5) * spread)
-            axis = unit(np.cross(direction, palm_normal))   # turning d about d x n moves it toward n
+            axis = unit(cross3(direction, palm_normal))   # turning d about d x n moves it toward n
             p, total = base, 0.0
             for k, seg in enumerate(SEGMENTS[finger]):
                 total += angles[k]

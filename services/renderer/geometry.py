@@ -6,6 +6,8 @@ along local +Z centred at the origin, a sphere of radius 1 (semi-axes come from 
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 _EPS = 1e-9
@@ -44,11 +46,19 @@ def matrix_to_quat_xyzw(R: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q)
 
 
+def cross3(a, b) -> np.ndarray:
+    """``a`` x ``b`` for two 3-vectors.  The avatar is placed from ~100 of these a skeleton; on one
+    pair ``np.cross``'s general machinery costs several times the arithmetic."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def unit(v, fallback=(0.0, 0.0, 1.0)) -> np.ndarray:
     """``v`` normalised; ``fallback`` when it is (nearly) zero or not finite."""
     v = np.asarray(v, dtype=np.float64)
-    n = np.linalg.norm(v)
-    if not np.isfinite(n) or n < _EPS:
+    n = math.sqrt(float(v @ v))
+    if not math.isfinite(n) or n < _EPS:
         return np.asarray(fallback, dtype=np.float64)
     return v / n
 
@@ -57,17 +67,18 @@ def frame_z(z, x_hint) -> np.ndarray:
     """(3, 3) rotation whose columns are x, y, z with z along ``z`` and x as close to ``x_hint``
     as orthogonality allows (local +Z of a node onto ``z``)."""
     z = unit(z)
-    x = np.asarray(x_hint, dtype=np.float64) - np.dot(x_hint, z) * z
-    if np.linalg.norm(x) < 1e-6:
-        x = np.cross(z, [0.0, 0.0, 1.0]) if abs(z[2]) < 0.9 else np.cross(z, [1.0, 0.0, 0.0])
+    hint = np.asarray(x_hint, dtype=np.float64)
+    x = hint - float(hint @ z) * z
+    if float(x @ x) < 1e-12:
+        x = cross3(z, (0.0, 0.0, 1.0)) if abs(z[2]) < 0.9 else cross3(z, (1.0, 0.0, 0.0))
     x = unit(x)
-    return np.stack([x, np.cross(z, x), z], axis=1)
+    return np.array((x, cross3(z, x), z)).T
 
 
 def rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
     """``v`` rotated by ``angle`` radians about the unit ``axis`` (Rodrigues)."""
-    c, s = np.cos(angle), np.sin(angle)
-    return v * c + np.cross(axis, v) * s + axis * np.dot(axis, v) * (1 - c)
+    c, s = math.cos(angle), math.sin(angle)
+    return v * c + cross3(axis, v) * s + axis * (float(axis @ v) * (1 - c))
 
 
 def unit_meshes() -> dict:
