@@ -38,7 +38,7 @@ import numpy as np
 import yaml
 
 from kagami.runtime.bus import Subscriber
-from kagami.runtime.config import Graph
+from kagami.runtime.config import Graph, shift_ports
 from kagami.runtime.errors import KagamiError, MessageError
 from kagami.runtime.messages import decode
 from kagami.runtime.options import known_keys
@@ -102,10 +102,11 @@ def parse_config(name: str) -> RunConfig:
     for part in parts[1:]:
         if part == "pc":
             continue
-        if part.startswith(CV_SUFFIX[1:]) and part[len(CV_SUFFIX) - 1:].isdigit():
-            threads = int(part[len(CV_SUFFIX) - 1:])
-        elif part.startswith(SLOW_SUFFIX[1:]) and _is_number(part[len(SLOW_SUFFIX) - 1:]):
-            slow = float(part[len(SLOW_SUFFIX) - 1:])
+        count, rate = part.removeprefix(CV_SUFFIX[1:]), part.removeprefix(SLOW_SUFFIX[1:])
+        if count != part and count.isdigit():
+            threads = int(count)
+        elif rate != part and _is_number(rate):
+            slow = float(rate)
         else:
             raise KagamiError(f"--configs: {name!r}: unknown part {part!r}; after the rate give /pc, "
                               f"{CV_SUFFIX}N (N OpenCV threads per process) or {SLOW_SUFFIX}F (a consumer "
@@ -129,10 +130,8 @@ def write_graph(folder: Path, cameras_file: str, replicas: str, port_offset: int
     renderer's niceness and the processes' OpenCV threads, when given)."""
     doc = yaml.safe_load((config_dir() / "pipeline.yaml").read_text())
     doc["cameras"] = str(config_dir() / "cameras" / cameras_file)
+    shift_ports(doc, port_offset)
     for svc in doc["services"].values():
-        svc["status_port"] += port_offset
-        for out in (svc.get("outputs") or {}).values():
-            out["port"] += port_offset
         try:
             if "web_port" in known_keys(load_service_module(svc["module"]).OPTIONS):
                 svc.setdefault("options", {})["web_port"] = 0   # any free port: never clash

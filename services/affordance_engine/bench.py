@@ -24,6 +24,7 @@ from pathlib import Path
 
 import yaml
 
+from kagami.runtime.config import shift_ports
 from kagami.runtime.paths import config_dir
 from kagami.runtime.testing import KagamiProcess, kagami_cmd
 
@@ -38,10 +39,7 @@ def private_pipeline(folder: Path, offset: int) -> Path:
     """A copy of config/pipeline.yaml with every port moved by ``offset``; its path."""
     doc = yaml.safe_load((config_dir() / "pipeline.yaml").read_text())
     doc["cameras"] = str((config_dir() / "cameras" / "studio.yaml").resolve())
-    for spec in doc["services"].values():
-        spec["status_port"] = int(spec["status_port"]) + offset
-        for out in (spec.get("outputs") or {}).values():
-            out["port"] = int(out["port"]) + offset
+    shift_ports(doc, offset)
     path = folder / "pipeline.yaml"
     path.write_text(yaml.safe_dump(doc))
     return path

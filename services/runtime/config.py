@@ -23,6 +23,16 @@ REPLICA_PORT_STRIDE = 100
 STATUS_FAMILY = "status"
 
 
+def shift_ports(doc: dict, offset: int) -> None:
+    """Move every port of a loaded pipeline document (each service's ``status_port`` and its
+    outputs' ``port``) by ``offset``, in place: a private copy of the graph that runs beside
+    another (tests, benchmarks)."""
+    for spec in doc["services"].values():
+        spec["status_port"] = int(spec["status_port"]) + offset
+        for out in (spec.get("outputs") or {}).values():
+            out["port"] = int(out["port"]) + offset
+
+
 def _env_key(name: str) -> str:
     return name.upper().replace("-", "_").replace("/", "_")
 

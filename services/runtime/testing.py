@@ -20,6 +20,7 @@ from typing import Iterable, Iterator
 
 import yaml
 
+from .config import REPLICA_PORT_STRIDE, shift_ports
 from .messages import Message, decode, encode
 from .node import BaseNode
 from .paths import config_dir
@@ -198,7 +199,7 @@ def private_pipeline(folder: Path, replicas: int = 4) -> Path:
                        cameras)
     doc["cameras"] = str(cameras)
     base = [int(s["status_port"]) for s in doc["services"].values()]
-    base += [int(o["port"]) + 100 * k for s in doc["services"].values()
+    base += [int(o["port"]) + REPLICA_PORT_STRIDE * k for s in doc["services"].values()
              for o in (s.get("outputs") or {}).values() for k in range(replicas)]
     offsets = list(range(5000, EPHEMERAL_PORTS_FROM - max(base), 1000))
     start = os.getpid() % len(offsets)
@@ -208,10 +209,7 @@ def private_pipeline(folder: Path, replicas: int = 4) -> Path:
     else:
         raise RuntimeError(f"no block of free ports under {EPHEMERAL_PORTS_FROM} for a private pipeline "
                            f"(tried offsets {offsets[0]}-{offsets[-1]}): stop other pipelines on this machine")
-    for spec in doc["services"].values():
-        spec["status_port"] = int(spec["status_port"]) + offset
-        for out in (spec.get("outputs") or {}).values():
-            out["port"] = int(out["port"]) + offset
+    shift_ports(doc, offset)
     path = Path(folder) / "pipeline.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path

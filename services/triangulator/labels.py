@@ -113,7 +113,7 @@ def _checked_errors(triangulator, px: np.ndarray, conf: np.ndarray, seen: np.nda
     errors, left_out = {}, []
     for p in moved:
         q = perm[p]
-        if np.isfinite(err[p, q]) or np.isinf(err[p, q]):
+        if not np.isnan(err[p, q]):          # the others have a point for q (inf: behind)
             errors[p] = float(err[p, q])
             continue
         partners = [w for w in np.flatnonzero(seen[q]) if w != v]

@@ -13,7 +13,7 @@ from pathlib import Path
 import yaml
 
 from kagami.runtime.bus import Subscriber
-from kagami.runtime.config import Graph
+from kagami.runtime.config import Graph, shift_ports
 from kagami.runtime.errors import MessageError
 from kagami.runtime.messages import decode
 from kagami.runtime.options import known_keys
@@ -31,10 +31,8 @@ def write_pipeline(path: Path, port_offset: int, liveness_s: float | None = None
     doc["cameras"] = str(Path(cameras) if cameras else (config_dir() / doc["cameras"]).resolve())
     if liveness_s is not None:
         doc["liveness_s"] = liveness_s
-    for name, svc in doc["services"].items():
-        svc["status_port"] += port_offset
-        for out in (svc.get("outputs") or {}).values():
-            out["port"] += port_offset
+    shift_ports(doc, port_offset)
+    for svc in doc["services"].values():
         try:
             keys = known_keys(load_service_module(svc["module"]).OPTIONS)
         except Exception:  # noqa: BLE001 - a stage not built yet is skipped by `up` anyway
