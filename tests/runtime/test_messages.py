@@ -97,6 +97,21 @@ def test_bool_seq_and_non_string_keys_are_refused():
         encode(_msg({"points": {3: [1, 2]}}))
 
 
+def test_numpy_scalars_tuples_and_arrays_deep_in_lists_round_trip():
+    body = {"n": np.int64(3), "f": np.float32(0.5), "ok": np.bool_(True), "pair": (1, 2.5),
+            "parts": [{"pose": np.eye(2)}, {"name": "lid", "size": [0.1, 0.2]}]}
+    back = decode(encode(_msg(body))).body
+    assert (back["n"], back["f"], back["ok"], back["pair"]) == (3, 0.5, True, [1, 2.5])
+    assert type(back["n"]) is int and type(back["ok"]) is bool
+    np.testing.assert_array_equal(back["parts"][0]["pose"], np.eye(2))
+    assert back["parts"][1] == {"name": "lid", "size": [0.1, 0.2]}
+
+
+def test_a_non_string_key_anywhere_is_refused_by_the_sender():
+    with pytest.raises(MessageError, match=r"map keys must be strings.*\[7\]"):
+        encode(_msg({"objects": [{"parts": [{"size": [1, 2]}, {7: "x"}]}]}))
+
+
 def test_object_arrays_and_unpackable_values_cannot_be_sent():
     with pytest.raises(MessageError):
         encode(_msg({"a": np.array([object()])}))
