@@ -3,7 +3,7 @@
 Runs the four scenarios through the tracker core (no sockets) and prints, per scenario and label,
 label accuracy over visible frames, median / p90 centroid error (px), the longest label swap in the
 ``cross`` / ``hand_over_face`` phases, and the median ms per frame beside the bare OpenCV baseline
-(YCrCb inRange + open + connectedComponentsWithStats on the same frames, same run) with their ratio.
+(YCrCb inRange + open + connected components on the same frames, same run) with their ratio.
 ArUco marker detection is timed separately (it runs in the same pass when ``markers: true``).
 """
 from __future__ import annotations
@@ -17,9 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from kagami.runtime.cameras import CameraRig
+from kagami.runtime.config import Graph
 from kagami.runtime.errors import KagamiError
 from kagami.runtime.paths import config_dir
 from kagami.runtime.options import parse_assignments
+from kagami.runtime.service_main import use_opencv_threads
 
 from .evaluate import draw, run_scenario
 from .markers import MarkerDetector
@@ -81,6 +83,8 @@ def main(argv: list[str] | None = None) -> int:
         from kagami.studio.studio import Studio
         rig = _rig(args.cameras)
         options = _options(args.set)
+        threads = Graph.load().service("blob-tracker").opencv_threads
+        use_opencv_threads(threads)     # as the service runs (config/pipeline.yaml's opencv_threads)
     except (KagamiError, ImportError) as exc:
         log.error("%s", exc)
         return 1
@@ -95,7 +99,8 @@ def main(argv: list[str] | None = None) -> int:
     failed = []
     all_t, all_b, mk = [], [], []
     print(f"blob tracker on the synthetic studio ({len(rig)} cameras, "
-          f"{rig.cameras[0].image_size[0]}x{rig.cameras[0].image_size[1]}), goals: label >= 99 %, "
+          f"{rig.cameras[0].image_size[0]}x{rig.cameras[0].image_size[1]}, OpenCV threads "
+          f"{threads or 'default'} as in config/pipeline.yaml), goals: label >= 99 %, "
           f"median <= 1.5 px, swap <= 3 frames, speed <= 2x baseline", file=out)
     print(f"{'scenario':<10} {'label':<11} {'visible':>7} {'label %':>8} {'invented':>8} "
           f"{'med px':>7} {'p90 px':>7} {'swap':>5}", file=out)

@@ -12,8 +12,9 @@ Per scenario, label and camera-pooled frames:
 - **longest swap**: the longest run of consecutive frames, inside the scripted ``cross`` and
   ``hand_over_face`` phases, in which a label sits on another label's true point.
 
-The bare baseline (``inRange`` + ``morphologyEx`` open + ``connectedComponentsWithStats`` on the same
-full frames) is timed in the same run beside the tracker core.
+The bare baseline (``inRange`` + ``morphologyEx`` open + connected components with the tracker's own
+call, :func:`~.segment.components`, on the same full frames) is timed in the same run beside the
+tracker core.
 """
 from __future__ import annotations
 
@@ -26,6 +27,7 @@ import numpy as np
 from .agreement import HandAgreement
 from .core import CameraTracker, share_skin
 from .face_search import FaceSearch
+from .segment import components
 from .skin import PERMISSIVE_HI, PERMISSIVE_LO
 from .tracker import LABELS
 
@@ -38,7 +40,7 @@ def baseline(image: np.ndarray):
     ycc = cv2.cvtColor(image, cv2.COLOR_BGR2YCrCb)
     mask = cv2.inRange(ycc, PERMISSIVE_LO, PERMISSIVE_HI)
     mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _K3)
-    return cv2.connectedComponentsWithStats(mask, connectivity=8)
+    return components(mask)
 
 
 @dataclasses.dataclass

@@ -38,6 +38,7 @@ import numpy as np
 from .agreement import ray_gap
 from .core import UNCONFIRMED_FRAMES   # a face track no second view confirms this long is searched past
 from .skin import DARK, permissive_mask
+from .segment import components
 
 log = logging.getLogger(__name__)
 
@@ -69,7 +70,7 @@ def skin_blobs(tracker, max_blobs: int = 8) -> list[tuple[np.ndarray, float, flo
     shift = 0.5 * (unit - 1.0)
     out = []
     for m in masks:
-        n, lab, stats, cents = cv2.connectedComponentsWithStats(m, connectivity=8)
+        n, lab, stats, cents = components(m)
         order = np.argsort(-stats[1:, cv2.CC_STAT_AREA])[:max_blobs] + 1
         for k in order:
             area = float(stats[k, cv2.CC_STAT_AREA]) * unit * unit

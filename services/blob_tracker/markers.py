@@ -76,6 +76,9 @@ class MarkerDetector:
         """
         self._frame += 1
         self._since_full += 1
+        if not self._last and (self._frame - 1) % self.idle_every:
+            self.searched = "none"            # an idle frame between searches: not even the grey image
+            return []
         gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         if self._last and self._since_full < self.full_every:
             pts = np.array([m["corners"] for m in self._last]).reshape(-1, 2)
@@ -91,9 +94,6 @@ class MarkerDetector:
                 self._seen_at = self._frame
                 return found
         elif not self._last:
-            if (self._frame - 1) % self.idle_every:
-                self.searched = "none"
-                return []
             if self._frame - self._seen_at > RECENT_FRAMES:
                 detector = self._idle_detectors[self._idle_turn % len(self._idle_detectors)]
                 self._idle_turn += 1

@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 
 from . import appearance
-from .segment import Segmentation
+from .segment import Segmentation, components
 
 FACE = 0
 HIDDEN_FRAMES = 8           # a hidden hand is reported at its prediction this many frames at most
@@ -119,7 +119,7 @@ def _remainder(seg: Segmentation, index: int, placed: list, min_area: float) -> 
         axes = (int(max(1, tr.size[0] / unit / 2)), int(max(1, tr.size[1] / unit / 2)))
         cv2.ellipse(mask, (int(round(c[0])), int(round(c[1]))), axes, 0, 0, 360, 0, -1)
     mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-    n, lab, stats, cents = cv2.connectedComponentsWithStats(mask)
+    n, lab, stats, cents = components(mask)
     if n < 2:
         return None
     best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))

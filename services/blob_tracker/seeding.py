@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from .skin import BINS, DARK, permissive_mask, to_hsv
+from .segment import components
 
 _K3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
 
@@ -62,7 +63,7 @@ def _patch(hsv, perm, mode, centre, sigma, dh, ds) -> np.ndarray | None:
     d_s = np.abs(hsv[..., 1].astype(np.int16) - int(mode[1]))
     near = ((d_h <= dh) & (d_s <= ds)).astype(np.uint8) * 255 & perm
     near = cv2.morphologyEx(near, cv2.MORPH_OPEN, _K3)
-    n, lab, stats, cents = cv2.connectedComponentsWithStats(near)
+    n, lab, stats, cents = components(near)
     if n < 2:
         return None
     d2 = ((cents[1:, 0] - centre[0]) ** 2 + (cents[1:, 1] - centre[1]) ** 2) / (2.0 * (2 * sigma) ** 2)
