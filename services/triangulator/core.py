@@ -16,7 +16,7 @@ from kagami.runtime.cameras import CameraRig
 from kagami.runtime.errors import MessageError
 from kagami.runtime.body import EFFECTORS
 
-from .labels import agree_labels
+from .labels import agree_labels, relabel_faceless_views
 from .panel import PanelEstimator, PanelModel
 from .smoothing import MotionGate, OneEuroFilter
 from .triangulate import Triangulator
@@ -82,8 +82,9 @@ class EffectorsCore:
             :class:`~kagami.triangulator.smoothing.MotionGate` (points that jump are missing).
         min_blob_confidence: blobs below this are not used (the tracker reports a hidden hand's
             constant-velocity prediction at 0.15: a guess, not a measurement).
-        agree_labels: with three views or more, a view whose labels are permuted relative to the
-            others is corrected first (:mod:`kagami.triangulator.labels`; ``relabelled_views``).
+        agree_labels: a view whose labels are permuted relative to the others is corrected first
+            (with three views or more by the majority, and a view without a face by the views with
+            one: :mod:`kagami.triangulator.labels`; ``relabelled_views``).
     """
 
     def __init__(self, rig: CameraRig, max_reprojection_px: float = 3.0,
@@ -116,6 +117,10 @@ class EffectorsCore:
         if self.agree and len(self.names) >= 3:
             px, conf, changed = agree_labels(self.triangulator, list(self.rig), px, conf,
                                              max_px=self.triangulator.max_reprojection_px)
+            self.relabelled_views += len(changed)
+        if self.agree:
+            px, conf, changed = relabel_faceless_views(self.triangulator, px, conf,
+                                                       max_px=self.triangulator.max_reprojection_px)
             self.relabelled_views += len(changed)
         prior = None
         if (stamp_ns is not None and self._last_t is not None

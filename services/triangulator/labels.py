@@ -1,4 +1,4 @@
-"""Labels that agree across three or more views: a view whose labels are permuted is corrected.
+"""Labels that agree across views: a view whose labels are permuted is corrected.
 
 One tracker can mislabel its view (the hands swapped after a crossing it could not follow, a hand
 taken for the face, or all three labels rotated: a user who walked out of a view and came back in
@@ -16,7 +16,9 @@ half ``max_px`` somewhere; the checked labels' summed error under ``ratio`` time
 their own labels); of several, the one checking the most labels against the others' points wins,
 then the one checking the most labels, then the largest gain (a blob the others' points place
 outweighs two rays that happen to meet).  The view's labels are then permuted
-accordingly (counted by the caller).  With two views there is no majority: nothing is changed.
+accordingly (counted by the caller).  With two views there is no majority; there (and wherever the
+majority cannot decide) :func:`relabel_faceless_views` believes the views that see the face over a
+view that lost it.
 
 Shapes: ``P`` = 3 labels (face, left_hand, right_hand), ``V`` views; pixels (P, V, 2), NaN = not seen.
 """
@@ -27,6 +29,7 @@ import itertools
 import numpy as np
 
 PERMUTATIONS = [p for p in itertools.permutations(range(3)) if p != (0, 1, 2)]
+REACH_M = 1.0     # a hand is never farther than this from the face (an arm's length and a half-shoulder)
 
 
 def _reprojection_matrix(cam, points: np.ndarray, pixels: np.ndarray) -> np.ndarray:
@@ -129,3 +132,80 @@ def _checked_errors(triangulator, px: np.ndarray, conf: np.ndarray, seen: np.nda
         else:
             return None
     return errors, left_out
+
+
+def relabel_faceless_views(triangulator, px: np.ndarray, conf: np.ndarray,
+                           max_px: float = 3.0) -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """``(px, conf, relabelled views)``: a view without a face whose labels disagree with views
+    that have one is permuted to agree with them.
+
+    A tracker anchors its labels on the face (its side-of-body test is centred there); a view that
+    lost the face (the user turned away from it, or walked out and back in) keeps its hand labels
+    only by following the tracks, and those can rotate: the right-hand label on the head, the left
+    on the right hand.  With two views there is no majority to say which of two disagreeing views is
+    wrong; the one without a face is the one to doubt.  A permutation of its labels is taken when it
+    makes more labels triangulate (every view of a label agreeing within ``max_px``) and keeps every
+    point the other views make without it; it moves only blobs whose label another view sees (a blob
+    whose label no other view sees is evidence of nothing), a blob it moves must then agree with the
+    views that see its new label, one of them a view with a face (else it is left out, not kept
+    under a label that fits nowhere or that only another doubtful view vouches for), and a hand it
+    makes lies within ``REACH_M`` of the face.  Of several, the largest gain wins, then the smaller
+    summed residual (two rays that meet by chance along an epipolar line rarely meet as closely as
+    two rays of one point).
+    Nothing changes while every view has a face, or none has.
+    """
+    seen = np.isfinite(px).all(axis=2)                                # (3, V)
+    faceless = [v for v in range(px.shape[1]) if not seen[0, v] and seen[1:, v].any()]
+    if not faceless or not seen[0].any():
+        return px, conf, []
+
+    def agreed(p, c):
+        sol = triangulator.solve(p, c)
+        s = np.isfinite(p).all(axis=2)
+        return sol, sol.present & (sol.used == s).all(axis=1)
+
+    base_sol, base = agreed(px, conf)
+    if not ((seen.sum(axis=1) >= 2) & ~base).any():
+        return px, conf, []                    # every label two views see is agreed on
+    changed = []
+    with_face = seen[0].copy()                  # (V,) the views a moved blob must agree with
+    for v in faceless:
+        best, best_key = None, None
+        # its blobs whose label another view sees, and the points made without it (those stay)
+        checkable = seen[:, v] & (seen.sum(axis=1) >= 2)
+        keep = base_sol.present & ~base_sol.used[:, v]
+        for perm in PERMUTATIONS:                # label p of this view is really label perm[p]
+            moving = [p for p in range(3) if seen[p, v] and perm[p] != p]
+            if not moving or not all(checkable[p] for p in moving):
+                continue
+            trial_px, trial_conf = px.copy(), conf.copy()
+            trial_px[:, v], trial_conf[:, v] = np.nan, 0.0
+            for p in range(3):
+                if seen[p, v]:
+                    trial_px[perm[p], v], trial_conf[perm[p], v] = px[p, v], conf[p, v]
+            sol, ok = agreed(trial_px, trial_conf)
+            moved_in = [perm[p] for p in moving]
+            vouched = [ok[q] and (sol.used[q] & with_face).any() for q in moved_in]
+            if not all(vouched):                  # a moved blob no view with a face agrees with: left out
+                for q, good in zip(moved_in, vouched):
+                    if not good:
+                        trial_px[q, v], trial_conf[q, v] = np.nan, 0.0
+                sol, ok = agreed(trial_px, trial_conf)
+            kept = [q for q in moved_in if np.isfinite(trial_px[q, v]).all()]
+            if not any(ok[q] and sol.used[q, v] for q in kept) or (keep & ~sol.present).any():
+                continue
+            if ok[0] and any(np.linalg.norm(sol.points[q] - sol.points[0]) > REACH_M for q in kept if q != 0):
+                continue                         # a hand out of reach of the face: rays that met by chance
+            gain = int(sol.present.sum() - base_sol.present.sum())
+            if gain <= 0:
+                continue
+            key = (gain, -float(np.nansum(np.where(sol.present, sol.residual_px, 0.0))))
+            if best_key is None or key > best_key:
+                best, best_key = (trial_px[:, v].copy(), trial_conf[:, v].copy()), key
+        if best is not None:
+            px, conf = px.copy(), conf.copy()
+            px[:, v], conf[:, v] = best
+            base_sol, base = agreed(px, conf)
+            seen = np.isfinite(px).all(axis=2)
+            changed.append(v)
+    return px, conf, changed

@@ -6,6 +6,7 @@ import pytest
 from kagami.runtime.cameras import CameraRig
 from kagami.runtime.paths import config_dir
 from kagami.triangulator.core import EffectorsCore
+from kagami.triangulator.labels import relabel_faceless_views
 
 TRUTH = np.array([[0.0, -0.19, 1.17], [0.2, -0.40, 0.77], [-0.2, -0.40, 0.77]])   # face, left, right
 
@@ -119,3 +120,51 @@ def test_a_rotated_view_is_placed_by_the_others_points_before_two_rays_that_meet
         assert np.linalg.norm(tri.points[2] - t[2]) < 0.025
         assert np.linalg.norm(tri.points[0] - t[0]) < 0.025, "the face, from cam2 and cam0's blob"
         assert not np.isfinite(tri.points[1]).all() or np.linalg.norm(tri.points[1] - t[1]) < 0.025
+
+
+@pytest.mark.parametrize("pair", [("cam0", "cam1"), ("cam0", "cam2"), ("cam1", "cam2"), ("cam2", "cam0")])
+def test_two_views_a_faceless_view_with_rotated_labels_gives_way_to_the_one_with_a_face(pair):
+    """Two views, no majority: the user turned away from one of them, whose right-hand track took
+    the head and its left-hand track the right hand.  The view that still sees the face is
+    believed: the right hand and the face are made from both views (the CMU clip's 2-camera rig,
+    issue 9), never under a wrong label.  Not in every frame: where that view's right-hand blob
+    also meets the other's left hand along an epipolar line, "head is face, the rest as labelled"
+    explains as much, as closely, and nothing tells them apart (the studio's stereo pair, whose
+    epipolar lines run through both hands at one height, is left out for that)."""
+    room = CameraRig.load(config_dir() / "cameras" / "room3.yaml")
+    rig = CameraRig([room[name] for name in pair], "two of room3")
+    rng = np.random.default_rng(5)
+    core = EffectorsCore(rig)
+    edit = {pair[1]: {"face": None, "left_hand": "right_hand", "right_hand": "face"}}
+    right_hands = 0
+    for _ in range(20):
+        t = TRUTH + rng.normal(0.0, 0.05, TRUTH.shape)
+        tri = core.points(_views(rig, t, edit, rng))
+        assert np.linalg.norm(tri.points[0] - t[0]) < 0.025, "the face, from the rotated view's head blob"
+        if tri.present[2]:
+            assert np.linalg.norm(tri.points[2] - t[2]) < 0.025 and tri.used[2].all()
+            right_hands += 1
+    assert right_hands >= 16, "the right hand, from both views (no right hand at all before)"
+    assert core.relabelled_views == 20
+
+
+def test_a_faceless_view_is_not_relabelled_on_the_word_of_another_faceless_view():
+    """Two views without a face disagree (cam0 rotated, cam1 right) and a third sees only the face:
+    cam1 is not relabelled to agree with cam0, nor cam0's hands with cam1 (which of the two is
+    wrong is not known); the face the third view vouches for is made from cam0's head blob."""
+    rig = CameraRig.load(config_dir() / "cameras" / "room3.yaml")
+    rng = np.random.default_rng(6)
+    edit = {"cam0": {"face": None, "left_hand": "right_hand", "right_hand": "face"},
+            "cam1": {"face": None},
+            "cam2": {"left_hand": None, "right_hand": None}}
+    triangulator = EffectorsCore(rig).triangulator
+    for _ in range(20):
+        t = TRUTH + rng.normal(0.0, 0.05, TRUTH.shape)
+        views = _views(rig, t, edit, rng)
+        px = np.stack([views[name][0] for name in rig.names], axis=1)
+        conf = np.stack([views[name][1] for name in rig.names], axis=1)
+        new_px, _, changed = relabel_faceless_views(triangulator, px, conf)
+        assert changed == [0]
+        np.testing.assert_array_equal(new_px[:, 1], px[:, 1])
+        np.testing.assert_array_equal(new_px[0, 0], px[2, 0])      # cam0's head blob is the face
+        assert not np.isfinite(new_px[2, 0]).all(), "cam0's right-hand blob: only cam1 vouches for it"
