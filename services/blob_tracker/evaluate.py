@@ -24,9 +24,8 @@ import time
 import cv2
 import numpy as np
 
-from .agreement import HandAgreement
+from .crossview import CrossView
 from .core import CameraTracker, share_skin
-from .face_search import FaceSearch
 from .segment import components
 from .skin import PERMISSIVE_HI, PERMISSIVE_LO
 from .tracker import LABELS
@@ -103,8 +102,7 @@ def run_scenario(studio, rig, scenario: str, frames=None, options: dict | None =
         shots_at: frame indices at which to keep (camera, image, blobs) for pictures.
     """
     trackers = {cam.name: CameraTracker(cam, dict(options or {}, markers=False)) for cam in rig}
-    agree = HandAgreement() if next(iter(trackers.values())).o.agree_hands else None
-    search = FaceSearch(rig, every=next(iter(trackers.values())).o.face_search_every)
+    cross = CrossView(rig, next(iter(trackers.values())).o)
     stats = {lab: LabelStats() for lab in LABELS}
     t_ms, b_ms = [], []
     stage = {k: [] for k in ("segment", "track", "update")}
@@ -123,9 +121,7 @@ def run_scenario(studio, rig, scenario: str, frames=None, options: dict | None =
                 share_skin(trackers)
             t0 = time.perf_counter()
             out = tr.step(img)
-            if agree is not None:
-                agree.check(name, i, out["blobs"], trackers)
-            search.after_step(name, i, trackers)
+            cross.after_step(name, i, out["blobs"], trackers)
             t_ms.append((time.perf_counter() - t0) * 1e3)
             for k in stage:
                 stage[k].append(tr.timing_ms[k])

@@ -21,9 +21,8 @@ import numpy as np
 
 from kagami.runtime.body import EFFECTORS
 
-from .agreement import HandAgreement
+from .crossview import CrossView
 from .core import CameraTracker, share_skin
-from .face_search import FaceSearch
 
 
 @dataclasses.dataclass
@@ -78,8 +77,7 @@ def run_chain(source, rig, frames=None, options: dict | None = None, fps: float 
     opts = dict(options or {}, markers=False)
     trackers = {cam.name: CameraTracker(cam, opts) for cam in rig}
     first = next(iter(trackers.values()))
-    agree = HandAgreement() if first.o.agree_hands else None
-    search = FaceSearch(rig, every=first.o.face_search_every)
+    cross = CrossView(rig, first.o)
     core = EffectorsCore(rig, motion_gate=GATE_DEFAULTS if gate else None)
     zero = {lab: 0 for lab in EFFECTORS}
     st = ChainStats(dict(zero), dict(zero), dict(zero), {lab: [] for lab in EFFECTORS},
@@ -93,9 +91,7 @@ def run_chain(source, rig, frames=None, options: dict | None = None, fps: float 
             if tr.o.share_skin and tr.seeding != "final":
                 share_skin(trackers)
             out = tr.step(img)
-            if agree is not None:
-                agree.check(name, i, out["blobs"], trackers)
-            search.after_step(name, i, trackers)
+            cross.after_step(name, i, out["blobs"], trackers)
             px, conf = np.full((3, 2), np.nan), np.zeros(3)
             for k, lab in enumerate(EFFECTORS):
                 b = out["blobs"][lab]

@@ -59,6 +59,8 @@ class Segmentation:
         mask: (h, w) uint8 final skin mask at reduced resolution.
         small: (h, w, 3) uint8 BGR image at reduced resolution.
         scale: reduced / full resolution.
+        skin: (h, w) uint8 skin mask at reduced resolution before the motion gate and the
+            morphology (where a hand too small to be a blob may still be looked for).
     """
 
     candidates: list[Candidate]
@@ -66,6 +68,7 @@ class Segmentation:
     mask: np.ndarray
     small: np.ndarray
     scale: float
+    skin: np.ndarray | None = None
 
 
 def components(mask: np.ndarray):
@@ -194,7 +197,7 @@ class Segmenter:
             cent, area, theta, elong = res
             fill = n_px / float(bw * bh)
             cands.append(Candidate(k, cent, area, fbox, theta, elong, moving, skin_mean, border, fill))
-        return Segmentation(cands, labels, mask, small, self.scale)
+        return Segmentation(cands, labels, mask, small, self.scale, skin)
 
     def _refine(self, image, comp, x, y, unit):
         """Full-res moments of the skin pixels inside the up-scaled component (None if empty)."""

@@ -13,10 +13,9 @@ from pathlib import Path
 
 from kagami.runtime.errors import ConfigError
 
-from .agreement import HandAgreement
 from .core import CameraTracker, check_frame, share_skin
+from .crossview import CrossView
 from .errors import FrameError
-from .face_search import FaceSearch
 from .options import Options
 from .skin import SkinModel
 
@@ -57,8 +56,7 @@ class BlobTrackerShell:
         self.skin = load_skin(options.skin_model)
         self.states: dict[str, CameraTracker] = {}
         self.last_seq: dict[str, int] = {}
-        self.agreement = HandAgreement() if options.agree_hands else None
-        self.search = FaceSearch(rig, every=options.face_search_every)
+        self.cross = CrossView(rig, options)
         self.face_seen_ns: dict[str, int] = {}     # camera -> capture time of its last face (or start)
         self.warned_ns: dict[str, int] = {}
 
@@ -86,10 +84,8 @@ class BlobTrackerShell:
             share_skin(self.states)
         t0 = time.perf_counter()
         out = state.step(image)
-        if self.agreement is not None and self.agreement.check(cam_name, msg.seq, out["blobs"], self.states):
-            node.count("hand_labels_corrected")
-        if self.search.after_step(cam_name, msg.seq, self.states) is not None:
-            node.count("faces_found_by_search")
+        for event in self.cross.after_step(cam_name, msg.seq, out["blobs"], self.states):
+            node.count(event)
         ms = (time.perf_counter() - t0) * 1e3
         self._watch_face(cam_name, state, out["blobs"]["face"] is not None, msg.stamp_ns, node)
         blobs = {"camera": cam_name, "image_size": list(camera.image_size), "blobs": out["blobs"],
@@ -131,4 +127,4 @@ class BlobTrackerShell:
             return
         self.warned_ns[cam_name] = stamp_ns
         node.report_error("no_face", f"{cam_name}: no face found for {gone_ns * 1e-9:.1f} s; "
-                          f"{state.face_search_summary(self.search.searches)}; is the user in view and lit?")
+                          f"{state.face_search_summary(self.cross.search.searches)}; is the user in view and lit?")

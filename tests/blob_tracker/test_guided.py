@@ -1,0 +1,81 @@
+"""A hand too small to be a blob in a far camera is found along another camera's ray through it
+(the CMU clip on the room rig: 6-11 skin pixels at 4-5 m, issue 9); nothing is found where the
+other camera's ray crosses no free skin within reach of the face."""
+import cv2
+import numpy as np
+import pytest
+
+from kagami.blob_tracker.core import CameraTracker
+from kagami.blob_tracker.guided import GuidedSearch
+from kagami.blob_tracker.merge import report
+from kagami.blob_tracker.segment import Candidate, Segmentation
+from kagami.runtime.cameras import CameraRig
+from kagami.runtime.paths import config_dir
+
+FACE, LEFT, RIGHT = np.array([0.0, -0.19, 1.17]), np.array([0.25, -0.45, 0.9]), np.array([-0.25, -0.45, 0.9])
+
+
+def _blob(labels, skin, index, uv, radius):
+    cv2.circle(labels, (int(round(uv[0])), int(round(uv[1]))), radius, int(index), -1)
+    cv2.circle(skin, (int(round(uv[0])), int(round(uv[1]))), radius, 255, -1)
+    area = float(np.count_nonzero(labels == index))
+    box = (int(uv[0]) - radius, int(uv[1]) - radius, 2 * radius, 2 * radius)
+    return Candidate(index, np.asarray(uv, float), area, box, 0.0, 1.0, 1.0, 0.9, False)
+
+
+def _far_view(cam, left_hand_at=None, left_hand_px=2):
+    """A far camera's state after a frame: face and right hand tracked as blobs, the left hand
+    only a few skin pixels (too small for a blob) at ``left_hand_at`` (world, metres) if given."""
+    state = CameraTracker(cam)
+    assert state.segmenter.scale == 1.0          # the room rig's far cameras work at full resolution
+    w, h = cam.image_size
+    labels, skin = np.zeros((h, w), np.int32), np.zeros((h, w), np.uint8)
+    face = _blob(labels, skin, 1, cam.project(FACE[None])[0], 9)
+    right = _blob(labels, skin, 2, cam.project(RIGHT[None])[0], 4)
+    if left_hand_at is not None:
+        u, v = np.round(cam.project(np.asarray(left_hand_at)[None])[0]).astype(int)
+        skin[v - left_hand_px // 2:v - left_hand_px // 2 + left_hand_px, u - 1:u + 2] = 255
+    state.last_seg = Segmentation([face, right], labels, skin.copy(), np.zeros((h, w, 3), np.uint8), 1.0, skin)
+    state.tracker.assigned = [0, -1, 1]
+    state.tracker.tracks[0].area = face.area
+    blobs = {"face": report(face.centroid, face.area, face.bbox, 0.0, 0.9, 0, []), "left_hand": None,
+             "right_hand": report(right.centroid, right.area, right.bbox, 0.0, 0.9, 2, [])}
+    return state, blobs
+
+
+def _guide(cam):
+    """The near view's clean reports of face and both hands."""
+    return {lab: report(cam.project(p[None])[0], 300.0, (0, 0, 10, 10), 0.0, 0.9, k, [])
+            for k, (lab, p) in enumerate((("face", FACE), ("left_hand", LEFT), ("right_hand", RIGHT)))}
+
+
+@pytest.mark.parametrize("guide,far", [("cam0", "cam1"), ("cam1", "cam0"), ("cam2", "cam1")])
+def test_a_hand_of_a_few_pixels_is_found_on_the_other_views_ray(guide, far):
+    rig = CameraRig.load(config_dir() / "cameras" / "room3.yaml")
+    state, blobs = _far_view(rig[far], left_hand_at=LEFT)
+    states = {far: state, guide: CameraTracker(rig[guide])}
+    search = GuidedSearch()
+    assert search.after_step(guide, 7, _guide(rig[guide]), states) == 0
+    assert search.after_step(far, 7, blobs, states) == 1
+    found = blobs["left_hand"]
+    assert found["source"] == "guided" and found["confidence"] < 0.5
+    assert np.linalg.norm(np.array(found["centroid"]) - rig[far].project(LEFT[None])[0]) < 1.5
+    assert blobs["right_hand"]["source"] == "blob", "the tracked hand is left as it was"
+
+
+@pytest.mark.parametrize("why", ["no skin there", "the right hand's blob", "out of reach", "a stale guide"])
+def test_nothing_is_made_where_the_ray_crosses_no_free_skin_within_reach(why):
+    rig = CameraRig.load(config_dir() / "cameras" / "room3.yaml")
+    far_at = {"no skin there": None, "the right hand's blob": None,
+              "out of reach": LEFT + np.array([0.0, -1.8, 0.0]), "a stale guide": LEFT}[why]
+    state, blobs = _far_view(rig["cam1"], left_hand_at=far_at)
+    guide = _guide(rig["cam0"])
+    if why == "the right hand's blob":       # the near view's left hand seen where the right one is
+        guide["left_hand"] = report(rig["cam0"].project(RIGHT[None])[0], 300.0, (0, 0, 10, 10), 0.0, 0.9, 1, [])
+    if why == "out of reach":                # the near view's ray through a point 1.8 m behind the left hand
+        guide["left_hand"] = report(rig["cam0"].project(far_at[None])[0], 300.0, (0, 0, 10, 10), 0.0, 0.9, 1, [])
+    states = {"cam1": state, "cam0": CameraTracker(rig["cam0"])}
+    search = GuidedSearch()
+    search.after_step("cam0", 5 if why == "a stale guide" else 7, guide, states)
+    assert search.after_step("cam1", 7, blobs, states) == 0
+    assert blobs["left_hand"] is None
