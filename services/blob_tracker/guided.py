@@ -115,8 +115,9 @@ class GuidedSearch:
         if s[-1] <= s[0]:
             return None
         pts = cam.project(o[None] + s[:, None] * d[None])
-        pts = pts[np.isfinite(pts).all(axis=1)]
-        return pts if len(pts) >= 2 else None
+        far = 4.0 * max(cam.image_size)                 # just in front of the camera: far outside
+        pts = pts[np.isfinite(pts).all(axis=1) & (np.abs(pts) < far).all(axis=1)]
+        return pts if len(pts) >= 2 else None           # (a straight line: the points left still lie on it)
 
     def _search(self, state, lab: str, other_cam, px: np.ndarray, face: np.ndarray, band: float) -> dict | None:
         seg = state.last_seg
