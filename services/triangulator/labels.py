@@ -185,7 +185,7 @@ def relabel_faceless_views(triangulator, px: np.ndarray, conf: np.ndarray,
                     trial_px[perm[p], v], trial_conf[perm[p], v] = px[p, v], conf[p, v]
             sol, ok = agreed(trial_px, trial_conf)
             moved_in = [perm[p] for p in moving]
-            vouched = [ok[q] and (sol.used[q] & with_face).any() for q in moved_in]
+            vouched = [sol.present[q] and sol.used[q, v] and (sol.used[q] & with_face).any() for q in moved_in]
             if not all(vouched):                  # a moved blob no view with a face agrees with: left out
                 for q, good in zip(moved_in, vouched):
                     if not good:
