@@ -144,14 +144,14 @@ def relabel_faceless_views(triangulator, px: np.ndarray, conf: np.ndarray,
     only by following the tracks, and those can rotate: the right-hand label on the head, the left
     on the right hand.  With two views there is no majority to say which of two disagreeing views is
     wrong; the one without a face is the one to doubt.  A permutation of its labels is taken when it
-    makes more labels triangulate (every view of a label agreeing within ``max_px``) and keeps every
-    point the other views make without it; it moves only blobs whose label another view sees (a blob
-    whose label no other view sees is evidence of nothing), a blob it moves must then agree with the
-    views that see its new label, one of them a view with a face (else it is left out, not kept
-    under a label that fits nowhere or that only another doubtful view vouches for), and a hand it
-    makes lies within ``REACH_M`` of the face.  Of several, the largest gain wins, then the smaller
-    summed residual (two rays that meet by chance along an epipolar line rarely meet as closely as
-    two rays of one point).
+    makes more labels triangulate and keeps every point the other views make without it; it moves
+    only blobs whose label another view sees (a blob whose label no other view sees is evidence of
+    nothing), a blob it moves must then make a point with a view that has a face (a third view that
+    disagrees may be rejected from it; else the blob is left out, not kept under a label that fits
+    nowhere or that only another doubtful view vouches for), and a hand it makes lies within
+    ``REACH_M`` of the face.  Of several, the largest gain wins, then the smaller summed residual
+    (two rays that meet by chance along an epipolar line rarely meet as closely as two rays of one
+    point).
     Nothing changes while every view has a face, or none has.
     """
     seen = np.isfinite(px).all(axis=2)                                # (3, V)
