@@ -100,10 +100,13 @@ def _array_packer(buffers: list):
     return pack
 
 
-def _bad_keys(value: Any) -> list:
-    """Map keys that are not strings, anywhere in ``value`` (receivers refuse them); at most 3."""
-    stack, bad = [value], []
-    while stack:
+def _bad_keys(value: Any, max_containers: int = 100_000) -> list:
+    """Map keys that are not strings, anywhere in ``value`` (receivers refuse them); at most 3.
+    Looks at no more than ``max_containers`` maps and lists: a body that refers to itself is then
+    left to msgpack, which refuses it (nesting limit) instead of this loop running for ever."""
+    stack, bad, seen = [value], [], 0
+    while stack and seen < max_containers:
+        seen += 1
         v = stack.pop()
         if isinstance(v, dict):
             for k, x in v.items():

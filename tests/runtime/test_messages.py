@@ -112,6 +112,13 @@ def test_a_non_string_key_anywhere_is_refused_by_the_sender():
         encode(_msg({"objects": [{"parts": [{"size": [1, 2]}, {7: "x"}]}]}))
 
 
+def test_a_body_that_contains_itself_is_refused_not_looped_over():
+    body = {"parts": []}
+    body["parts"].append(body)
+    with pytest.raises(MessageError, match="cannot carry"):
+        encode(_msg(body))
+
+
 def test_object_arrays_and_unpackable_values_cannot_be_sent():
     with pytest.raises(MessageError):
         encode(_msg({"a": np.array([object()])}))
