@@ -5,8 +5,9 @@ the topic's camera) or only some (``cameras: [cam0]``; the launcher's per-camera
 ``ctx.camera``).  A camera that first appears mid-run gets a fresh state (counted in
 ``cameras_started``); frames that cannot be processed (wrong size for the calibration, wrong dtype
 or channels, empty, a camera not in the rig) are reported as ``malformed`` and skipped.  Cameras of
-one process share the first learned skin model and check their hand labels against each other
-(``hand_labels_corrected``); a camera without a face for ``no_face_warn_s`` is reported
+one process share the first learned skin model, check their hand labels against each other
+(``hand_labels_corrected``) and look for a hand one of them misses along another's ray through it
+(``hands_found_by_guidance``); a camera without a face for ``no_face_warn_s`` is reported
 (``error.no_face``, naming the camera and what was tried).  The work is in :mod:`.shell`.
 """
 from __future__ import annotations

@@ -1,7 +1,8 @@
 """What the blob-tracker service does per message, apart from the loop (tests drive it directly).
 
 :class:`BlobTrackerShell` keeps one :class:`~kagami.blob_tracker.core.CameraTracker` per camera
-(keyed by the topic's camera), the cross-camera hand check (:mod:`.agreement`) and a watch per
+(keyed by the topic's camera), the cross-camera checks (:mod:`.crossview`: hand labels, face
+search, guided hand search) and a watch per
 camera that says, in the log and in status, when no face has been found for ``no_face_warn_s`` of
 capture time: which camera, and what was tried.
 """
