@@ -48,6 +48,20 @@ def ray_gap(cam_a, px_a: np.ndarray, cam_b, px_b: np.ndarray) -> np.ndarray:
     return np.where(ok, gap, np.inf)
 
 
+def ray_midpoint(cam_a, pa, cam_b, pb) -> np.ndarray:
+    """(3,) midpoint of the closest approach of two pixels' rays (world, metres)."""
+    oa, da = cam_a.rays(np.asarray(pa, float).reshape(1, 2))
+    ob, db = cam_b.rays(np.asarray(pb, float).reshape(1, 2))
+    oa, da, ob, db = oa[0], da[0], ob[0], db[0]
+    w = oa - ob
+    a, b, c, d, e = da @ da, da @ db, db @ db, da @ w, db @ w
+    den = a * c - b * b
+    if abs(den) < 1e-12:
+        return oa
+    s, t = (b * e - c * d) / den, (a * e - b * d) / den
+    return 0.5 * ((oa + s * da) + (ob + t * db))
+
+
 class HandAgreement:
     """Cross-camera hand-label check for the trackers of one process.
 

@@ -35,7 +35,7 @@ import math
 import cv2
 import numpy as np
 
-from .agreement import ray_gap
+from .agreement import ray_gap, ray_midpoint
 from .core import UNCONFIRMED_FRAMES   # a face track no second view confirms this long is searched past
 from .skin import DARK, permissive_mask
 from .segment import components
@@ -184,7 +184,7 @@ class FaceSearch:
                 ia, ib = ia.ravel(), ib.ravel()
                 gap = ray_gap(cam_a, pa[ia], cam_b, pb[ib])
                 for k in np.flatnonzero(gap < self.max_gap_m):
-                    X = _midpoint(cam_a, pa[ia[k]], cam_b, pb[ib[k]])
+                    X = ray_midpoint(cam_a, pa[ia[k]], cam_b, pb[ib[k]])
                     if not self.z_range[0] <= X[2] <= self.z_range[1]:
                         continue
                     fit = []
@@ -218,17 +218,3 @@ class FaceSearch:
                 for n in names:
                     trackers[n].face_confirmed = trackers[n].frames
                     trackers[n].centre_body(X)
-
-
-def _midpoint(cam_a, pa, cam_b, pb) -> np.ndarray:
-    """(3,) midpoint of the closest approach of two pixels' rays (world, metres)."""
-    oa, da = cam_a.rays(np.asarray(pa, float).reshape(1, 2))
-    ob, db = cam_b.rays(np.asarray(pb, float).reshape(1, 2))
-    oa, da, ob, db = oa[0], da[0], ob[0], db[0]
-    w = oa - ob
-    a, b, c, d, e = da @ da, da @ db, db @ db, da @ w, db @ w
-    den = a * c - b * b
-    if abs(den) < 1e-12:
-        return oa
-    s, t = (b * e - c * d) / den, (a * e - b * d) / den
-    return 0.5 * ((oa + s * da) + (ob + t * db))

@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 import cv2
 
-from .agreement import ray_gap
+from .agreement import ray_gap, ray_midpoint
 from .merge import report
 from .segment import components
 
@@ -89,17 +89,7 @@ class GuidedSearch:
         a, b = np.asarray(face_px, float)[None], clean["face"][None]
         if not ray_gap(cam, a, other_cam, b)[0] <= self.face_gap_m:
             return None
-        oa, da = cam.rays(a)
-        ob, db = other_cam.rays(b)
-        # midpoint of the closest points of the two rays
-        w = oa[0] - ob[0]
-        aa, bb, cc = da[0] @ da[0], da[0] @ db[0], db[0] @ db[0]
-        dd, ee = da[0] @ w, db[0] @ w
-        den = aa * cc - bb * bb
-        if den <= 1e-12:
-            return None
-        s, t = (bb * ee - cc * dd) / den, (aa * ee - bb * dd) / den
-        return 0.5 * ((oa[0] + s * da[0]) + (ob[0] + t * db[0]))
+        return ray_midpoint(cam, a[0], other_cam, b[0])
 
     def _segment(self, cam, other_cam, px: np.ndarray, face: np.ndarray) -> np.ndarray | None:
         """(K, 2) full-res pixels of this view along the other view's ray through ``px`` where it
