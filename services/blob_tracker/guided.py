@@ -25,11 +25,11 @@ from __future__ import annotations
 import numpy as np
 import cv2
 
-from .agreement import ray_gap, ray_midpoint
+from .agreement import HANDS, ray_gap, ray_midpoint
 from .merge import report
 from .segment import components
+from .tracker import LABELS
 
-HANDS = ("left_hand", "right_hand")
 
 
 class GuidedSearch:
@@ -51,7 +51,6 @@ class GuidedSearch:
         self.min_px, self.min_conf, self.confidence = int(min_px), float(min_conf), float(confidence)
         self.face_gap_m = float(face_gap_m)
         self.latest: dict[str, tuple[int, dict]] = {}     # camera -> (tick, label -> (2,) clean px)
-        self.found = 0
 
     def after_step(self, name: str, tick: int, blobs: dict, states: dict) -> int:
         """Record camera ``name``'s clean reports of ``tick``; fill the hands it misses (in
@@ -79,7 +78,6 @@ class GuidedSearch:
                     blobs[lab] = hit
                     found += 1
                     break
-        self.found += found
         return found
 
     def _face(self, cam, face_px, other_cam, clean: dict) -> np.ndarray | None:
@@ -146,5 +144,5 @@ class GuidedSearch:
         x, y, bw, bh, area = (int(v) for v in stats[best])
         centre = (cents[best] + (x0, y0)) * unit + shift
         box = (int((x + x0) * unit), int((y + y0) * unit), int(bw * unit), int(bh * unit))
-        track = state.tracker.tracks[1 if lab == "left_hand" else 2]
+        track = state.tracker.tracks[LABELS.index(lab)]
         return report(centre, area * unit * unit, box, 0.0, self.confidence, track.track_id, [], source="guided")

@@ -96,14 +96,22 @@ def agree_labels(triangulator, cameras, px: np.ndarray, conf: np.ndarray, max_px
                 best, best_rank, best_left_out = perm, rank, left_out
         if best is None:
             continue
-        new_px, new_conf = np.full_like(px[:, v], np.nan), np.zeros_like(conf[:, v])
-        for p in range(3):
-            if seen[p, v] and p not in best_left_out:
-                new_px[best[p]], new_conf[best[p]] = px[p, v], conf[p, v]
-        px[:, v], conf[:, v] = new_px, new_conf
-        seen[:, v] = np.isfinite(new_px).all(axis=1)
+        px, conf = _permuted(px, conf, v, best, best_left_out)
+        seen[:, v] = np.isfinite(px[:, v]).all(axis=1)
         changed.append(v)
     return px, conf, changed
+
+
+def _permuted(px: np.ndarray, conf: np.ndarray, v: int, perm, drop=()) -> tuple[np.ndarray, np.ndarray]:
+    """Copies of ``px`` (3, V, 2) and ``conf`` (3, V) with view ``v``'s label p moved to
+    ``perm[p]``; the labels in ``drop`` are left out (not seen)."""
+    seen = np.isfinite(px[:, v]).all(axis=1)
+    new_px, new_conf = px.copy(), conf.copy()
+    new_px[:, v], new_conf[:, v] = np.nan, 0.0
+    for p in range(3):
+        if seen[p] and p not in drop:
+            new_px[perm[p], v], new_conf[perm[p], v] = px[p, v], conf[p, v]
+    return new_px, new_conf
 
 
 def _checked_errors(triangulator, px: np.ndarray, conf: np.ndarray, seen: np.ndarray, v: int,
@@ -178,11 +186,7 @@ def relabel_faceless_views(triangulator, px: np.ndarray, conf: np.ndarray,
             moving = [p for p in range(3) if seen[p, v] and perm[p] != p]
             if not moving or not all(checkable[p] for p in moving):
                 continue
-            trial_px, trial_conf = px.copy(), conf.copy()
-            trial_px[:, v], trial_conf[:, v] = np.nan, 0.0
-            for p in range(3):
-                if seen[p, v]:
-                    trial_px[perm[p], v], trial_conf[perm[p], v] = px[p, v], conf[p, v]
+            trial_px, trial_conf = _permuted(px, conf, v, perm)
             sol, ok = agreed(trial_px, trial_conf)
             moved_in = [perm[p] for p in moving]
             vouched = [sol.present[q] and sol.used[q, v] and (sol.used[q] & with_face).any() for q in moved_in]
@@ -205,7 +209,7 @@ def relabel_faceless_views(triangulator, px: np.ndarray, conf: np.ndarray,
         if best is not None:
             px, conf = px.copy(), conf.copy()
             px[:, v], conf[:, v] = best
-            base_sol, base = agreed(px, conf)
+            base_sol = triangulator.solve(px, conf)
             seen = np.isfinite(px).all(axis=2)
             changed.append(v)
     return px, conf, changed
