@@ -67,7 +67,7 @@ def main(argv: list[str]) -> int:
                 skeleton = synth.step({"points": pts}, 0.0)
             room.set_skeleton(skeleton)
             room.set_scene(scene)
-            bgr = np.ascontiguousarray(room.render()[:, :, ::-1])
+            bgr = room.render(bgr=True)
             cv2.putText(bgr, caption, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (20, 20, 20), 1, cv2.LINE_AA)
             tiles.append(bgr)
     finally:

@@ -7,8 +7,9 @@ teapot).
 (colour and depth), poses set per frame, pyrender's PBR shader.  *kagami* is
 :class:`~kagami.renderer.core.RoomRenderer` (instanced avatar pieces, the static room drawn once per
 viewpoint, the Lambert shader of :mod:`kagami.renderer.shading`); *+jpeg* adds the encoding the
-service publishes; *pbr* is kagami with pyrender's shader, whose picture equals bare's.  Blocks of
-frames alternate between the two so a busy machine slows both alike.
+service publishes; *pyrender pass* is kagami drawing with pyrender's own forward pass instead of
+:mod:`kagami.renderer.lean` (the same picture); *pbr* is kagami with pyrender's shader, whose
+picture equals bare's.  Blocks of frames alternate between them so a busy machine slows all alike.
 """
 from __future__ import annotations
 
@@ -105,24 +106,28 @@ class BarePyrender:
 
 def measure(width: int, height: int, frames: int, skeletons: list[dict]) -> dict:
     rooms = {"kagami": RoomRenderer(viewpoint(width, height), body.load()),
-             "kagami pbr": RoomRenderer(viewpoint(width, height), body.load(), shading="pbr")}
+             "kagami pbr": RoomRenderer(viewpoint(width, height), body.load(), shading="pbr"),
+             "pyrender pass": RoomRenderer(viewpoint(width, height), body.load(), lean=False)}
     for room in rooms.values():
         room.set_skeleton(skeletons[0])
         room.set_scene(scene_at(0))
     bare = BarePyrender(rooms["kagami pbr"])
-    times = {"kagami": [], "kagami+jpeg": [], "kagami pbr": [], "bare": []}
+    times = {"kagami": [], "kagami+jpeg": [], "pyrender pass": [], "kagami pbr": [], "bare": []}
     block = 10
     for b in range(2 + frames // block):
         for name in times:
-            room = rooms["kagami pbr" if name in ("kagami pbr", "bare") else "kagami"]
+            room = rooms["kagami pbr" if name in ("kagami pbr", "bare") else name.replace("+jpeg", "")]
             for k in range(block):
                 i = b * block + k
                 t0 = time.perf_counter()
                 room.set_skeleton(skeletons[i % len(skeletons)])
                 room.set_scene(scene_at(i))
-                picture = bare.render() if name == "bare" else room.render()
-                if name == "kagami+jpeg":
-                    encode_jpeg(np.ascontiguousarray(picture[:, :, ::-1]))
+                if name == "bare":
+                    bare.render()
+                elif name == "kagami+jpeg":
+                    encode_jpeg(room.render(bgr=True))    # as the service publishes it
+                else:
+                    room.render()
                 if b >= 1:  # the first block warms up (shader compilation, buffers)
                     times[name].append(time.perf_counter() - t0)
     same = np.abs(rooms["kagami pbr"].render().astype(int) - bare.render().astype(int))
@@ -144,12 +149,13 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     pyrender_module(None, args.gl_threads)
     skeletons = _skeletons(30)
-    print(f"{'size':>9}  {'kagami fps':>10}  {'+jpeg fps':>9}  {'pbr fps':>8}  {'bare fps':>8}  "
-          f"{'kagami/bare':>11}  {'pbr/bare':>8}  pbr vs bare: differing px")
+    print(f"{'size':>9}  {'kagami fps':>10}  {'+jpeg fps':>9}  {'pyrender pass fps':>17}  {'pbr fps':>8}  "
+          f"{'bare fps':>8}  {'kagami/bare':>11}  {'pbr/bare':>8}  pbr vs bare: differing px")
     for size in args.sizes.split(","):
         w, h = (int(v) for v in size.lower().split("x"))
         r = measure(w, h, args.frames, skeletons)
-        print(f"{size:>9}  {r['kagami']:10.1f}  {r['kagami+jpeg']:9.1f}  {r['kagami pbr']:8.1f}  {r['bare']:8.1f}  "
+        print(f"{size:>9}  {r['kagami']:10.1f}  {r['kagami+jpeg']:9.1f}  {r['pyrender pass']:17.1f}  "
+              f"{r['kagami pbr']:8.1f}  {r['bare']:8.1f}  "
               f"{r['kagami'] / r['bare']:10.2f}x  {r['kagami pbr'] / r['bare']:7.2f}x  {r['differing_px']}", flush=True)
     print("fps from the median frame time (pose updates included), blocks interleaved in one run; "
           "kagami/bare > 1 is faster than bare.\ngoal: >= 30 fps at 640x480, no slower than bare pyrender / 1.3")

@@ -24,6 +24,7 @@ from kagami.runtime.errors import ConfigError
 from .avatar import Avatar
 from .drawing import MeshPool, SceneParts
 from .gl import pyrender_module
+from .lean import LeanPass, lean_available, lean_supported
 from .shading import use_lambert
 from .viewpoint import gl_camera, gl_pose
 
@@ -49,10 +50,12 @@ class RoomRenderer:
         shading: ``lambert`` (:mod:`kagami.renderer.shading`: diffuse only, cheaper per pixel) or
             ``pbr`` (pyrender's own shader).
         threads: Mesa llvmpipe's rasteriser threads (see :func:`kagami.renderer.gl.pyrender_module`).
+        lean: draw with :class:`~kagami.renderer.lean.LeanPass` (the same picture as pyrender's own
+            forward pass, fewer GL calls from Python) where the scene is one it covers.
     """
 
     def __init__(self, camera: Camera, model: Skeleton, room: bool = True, platform: str | None = None,
-                 shading: str = "lambert", threads: int | None = None):
+                 shading: str = "lambert", threads: int | None = None, lean: bool = True):
         self.pr = pr = pyrender_module(platform, threads)
         self.camera = camera
         self.scene = pr.Scene(bg_color=BACKGROUND, ambient_light=(0.35, 0.35, 0.38))
@@ -61,7 +64,7 @@ class RoomRenderer:
         self.parts = SceneParts(self.pool)
         self._room_node = (self.scene.add(pr.Mesh.from_trimesh(_room_mesh(), smooth=False), name="room")
                            if room else None)
-        self._room_layer: tuple[np.ndarray, np.ndarray] | None = None   # (RGB, depth) of the room alone
+        self._room_layers: dict[bool, tuple[np.ndarray, np.ndarray]] = {}   # bgr -> (colour, depth): the room alone
         self._cam_node = self.scene.add(gl_camera(pr, camera), pose=gl_pose(camera))
         key_light = np.eye(4)
         key_light[:3, :3] = _look_rotation(np.array([0.4, 0.7, -1.0]))
@@ -75,6 +78,8 @@ class RoomRenderer:
             log.warning("this pyrender has no program cache to replace; drawing with its own PBR shader")
         elif shading not in ("lambert", "pbr"):
             raise ConfigError(f"renderer shading {shading!r}: give lambert or pbr")
+        inner = getattr(self.renderer, "_renderer", None)
+        self._lean = LeanPass(pr, inner) if lean and inner is not None and lean_available(inner) else None
         self.frames = 0
 
     # --- state ------------------------------------------------------------------------------
@@ -98,13 +103,13 @@ class RoomRenderer:
         if tuple(camera.image_size) != tuple(self.camera.image_size):
             raise ValueError("a new viewpoint must keep the image size")
         self.camera = camera
-        self._room_layer = None
+        self._room_layers = {}
         self._cam_node.camera = gl_camera(self.pr, camera)
         self.scene.set_pose(self._cam_node, gl_pose(camera))
 
     # --- pictures ---------------------------------------------------------------------------
-    def render(self) -> np.ndarray:
-        """(H, W, 3) uint8 RGB picture of the current state.
+    def render(self, bgr: bool = False) -> np.ndarray:
+        """(H, W, 3) uint8 picture of the current state: RGB, or BGR (OpenCV's order) with ``bgr``.
 
         The static room is drawn once per viewpoint into a colour and depth layer; each frame draws
         only what moves and lays it over that layer where it is nearer (the same picture as drawing
@@ -114,45 +119,53 @@ class RoomRenderer:
         """
         self.frames += 1
         if self._room_node is None:
-            return self._draw()[0]
-        if self._room_layer is None:  # the room alone: every other node hidden for this draw
+            return self._draw(bgr)[0]
+        layer = self._room_layers.get(bgr)
+        if layer is None:  # the room alone: every other node hidden for this draw
             shown = [n for n in self.scene.mesh_nodes if n.mesh.is_visible and n is not self._room_node]
             for n in shown:
                 n.mesh.is_visible = False
             self._room_node.mesh.is_visible = True
             try:
-                self._room_layer = self._draw()
+                layer = self._room_layers[bgr] = self._draw(bgr)
             finally:
                 self._room_node.mesh.is_visible = False
                 for n in shown:
                     n.mesh.is_visible = True
-        room_rgb, room_depth = self._room_layer
-        rgb, depth = self._draw()
-        out = room_rgb.copy()
-        cv2.copyTo(rgb, np.less(depth, room_depth).view(np.uint8), out)   # nearer than the room
+        room_colour, room_depth = layer
+        colour, depth = self._draw(bgr)
+        out = room_colour.copy()
+        cv2.copyTo(colour, np.less(depth, room_depth).view(np.uint8), out)   # nearer than the room
         return out
 
-    def _draw(self) -> tuple[np.ndarray, np.ndarray]:
-        """Draw the scene as it is: (H, W, 3) uint8 RGB and (H, W) float32 depth where larger is
-        farther and nothing drawn is the largest (the depth buffer, not metres)."""
+    def _draw(self, bgr: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Draw the scene as it is: (H, W, 3) uint8 RGB (BGR with ``bgr``) and (H, W) float32 depth
+        where larger is farther and nothing drawn is the largest (the depth buffer, not metres)."""
         inner, platform = getattr(self.renderer, "_renderer", None), getattr(self.renderer, "_platform", None)
         if inner is None or platform is None or platform.supports_framebuffers():
             if platform is not None:
                 platform.make_current()
             self.avatar.upload()
             color, depth = self.renderer.render(self.scene)
+            color = cv2.cvtColor(color, cv2.COLOR_RGB2BGR) if bgr else color
             return color, np.where(depth > 0, depth, np.float32(np.inf))
         # OSMesa draws into the default framebuffer: read colour and raw depth ourselves
         # (pyrender's render() also linearises the depth into metres, which nothing here needs)
-        from OpenGL.GL import GL_DEPTH_COMPONENT, GL_FLOAT, glReadPixels
+        from OpenGL import GL
 
         platform.make_current()
         self.avatar.upload()
         w, h = self.camera.image_size
         inner.viewport_width, inner.viewport_height = w, h
-        inner.render(self.scene, self.pr.RenderFlags.NONE, None)
-        color = inner.read_color_buf()
-        depth = np.frombuffer(glReadPixels(0, 0, w, h, GL_DEPTH_COMPONENT, GL_FLOAT), np.float32)
+        if self._lean is not None and lean_supported(self.pr, self.scene):
+            self._lean.draw(self.scene)
+        else:
+            inner.render(self.scene, self.pr.RenderFlags.NONE, None)
+        GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, 0)
+        GL.glReadBuffer(GL.GL_FRONT)
+        raw = GL.glReadPixels(0, 0, w, h, GL.GL_BGR if bgr else GL.GL_RGB, GL.GL_UNSIGNED_BYTE)
+        color = cv2.flip(np.frombuffer(raw, np.uint8).reshape(h, w, 3), 0)     # GL's rows run bottom-up
+        depth = np.frombuffer(GL.glReadPixels(0, 0, w, h, GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT), np.float32)
         platform.make_uncurrent()
         return color, depth.reshape(h, w)[::-1]
 

@@ -176,14 +176,13 @@ class LiveView:
         when rendering failed (reported, counted)."""
         t0 = time.perf_counter()
         try:
-            rgb = self.room.render()
+            bgr = self.room.render(bgr=True)
         except Exception as exc:  # noqa: BLE001 - GL errors come in many types; the live view goes on
             self.count("render_failures")
             self.render_error = f"rendering failed: {exc}"
             self.report("render", self.render_error)
             return None
         self.render_error = None
-        bgr = np.ascontiguousarray(rgb[:, :, ::-1])
         jpeg = encode_jpeg(bgr, self.opts.jpeg_quality)
         render_ms = (time.perf_counter() - t0) * 1e3
         self.ticks.handle(parent.seq, parent.stamp_ns, [parent.topic])

@@ -152,3 +152,31 @@ def test_a_bad_part_is_reported_and_the_rest_drawn():
         assert len(room.parts.nodes_of("door/")) == 1
     finally:
         room.close()
+
+
+@pytest.mark.parametrize("shading", ["lambert", "pbr"])
+def test_the_lean_pass_draws_what_pyrenders_own_pass_draws(skeletons, shading):
+    """The same renderer drawing the same state with kagami's lean forward pass and with pyrender's
+    own: every pixel equal (the room, the avatar, an opaque and a translucent part, the door turning),
+    and the BGR picture is the RGB one with its channels swapped."""
+    room = RoomRenderer(viewpoint(320, 240), body.load(), shading=shading)
+    lean = room._lean
+    assert lean is not None, "the lean pass is not in use with this pyrender"
+    try:
+        for i, angle in enumerate([10.0, 35.0, 70.0]):
+            scene = door(angle)
+            scene["objects"]["jug"] = {"parts": [{"name": "water", "shape": "cylinder", "size": [0.05, 0.05, 0.12],
+                                                  "position": [0.1, -0.5, 0.8], "rotation": [1, 0, 0, 0],
+                                                  "colour": [0.3, 0.5, 0.9, 0.5]}]}
+            room.set_scene(scene)
+            room.set_skeleton(skeletons[i])
+            room._lean = lean
+            ours = room.render()
+            bgr = room.render(bgr=True)
+            room._lean = None
+            theirs = room.render()
+            differ = int((ours != theirs).any(axis=2).sum())
+            assert differ == 0, f"{shading}, door at {angle} deg: {differ} pixels differ from pyrender's pass"
+            assert np.array_equal(bgr, ours[:, :, ::-1])
+    finally:
+        room.close()
