@@ -10,7 +10,7 @@ services:
     - run-service
     - capture
     - --running
-    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer
+    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer,live-view
     - --cameras
     - ${KAGAMI_CAMERAS:?name the calibration of the real cameras, e.g. /data/my_cameras.yaml}
     - --options

@@ -14,7 +14,7 @@ services:
     - run-service
     - capture
     - --running
-    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer
+    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer,live-view
     - --cameras
     - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
     - --options
@@ -30,6 +30,7 @@ services:
       KAGAMI_HOST_AFFORDANCE_ENGINE: affordance-engine
       KAGAMI_HOST_POSE_SYNTHESISER: pose-synthesiser
       KAGAMI_HOST_RENDERER: renderer
+      KAGAMI_HOST_LIVE_VIEW: live-view
       KAGAMI_HOST_RECORDER: recorder
       KAGAMI_CLIENT: capture
     restart: on-failure
@@ -62,7 +63,7 @@ services:
     - run-service
     - blob-tracker
     - --running
-    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer
+    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer,live-view
     - --cameras
     - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
     environment:
@@ -76,6 +77,7 @@ services:
       KAGAMI_HOST_AFFORDANCE_ENGINE: affordance-engine
       KAGAMI_HOST_POSE_SYNTHESISER: pose-synthesiser
       KAGAMI_HOST_RENDERER: renderer
+      KAGAMI_HOST_LIVE_VIEW: live-view
       KAGAMI_HOST_RECORDER: recorder
       KAGAMI_CLIENT: blob-tracker
     restart: on-failure
@@ -108,7 +110,7 @@ services:
     - run-service
     - triangulator
     - --running
-    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer
+    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer,live-view
     - --cameras
     - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
     environment:
@@ -122,6 +124,7 @@ services:
       KAGAMI_HOST_AFFORDANCE_ENGINE: affordance-engine
       KAGAMI_HOST_POSE_SYNTHESISER: pose-synthesiser
       KAGAMI_HOST_RENDERER: renderer
+      KAGAMI_HOST_LIVE_VIEW: live-view
       KAGAMI_HOST_RECORDER: recorder
       KAGAMI_CLIENT: triangulator
     restart: on-failure
@@ -153,7 +156,7 @@ services:
     - run-service
     - affordance-engine
     - --running
-    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer
+    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer,live-view
     - --cameras
     - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
     environment:
@@ -167,6 +170,7 @@ services:
       KAGAMI_HOST_AFFORDANCE_ENGINE: affordance-engine
       KAGAMI_HOST_POSE_SYNTHESISER: pose-synthesiser
       KAGAMI_HOST_RENDERER: renderer
+      KAGAMI_HOST_LIVE_VIEW: live-view
       KAGAMI_HOST_RECORDER: recorder
       KAGAMI_CLIENT: affordance-engine
     restart: on-failure
@@ -200,7 +204,7 @@ services:
     - run-service
     - pose-synthesiser
     - --running
-    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer
+    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer,live-view
     - --cameras
     - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
     environment:
@@ -214,6 +218,7 @@ services:
       KAGAMI_HOST_AFFORDANCE_ENGINE: affordance-engine
       KAGAMI_HOST_POSE_SYNTHESISER: pose-synthesiser
       KAGAMI_HOST_RENDERER: renderer
+      KAGAMI_HOST_LIVE_VIEW: live-view
       KAGAMI_HOST_RECORDER: recorder
       KAGAMI_CLIENT: pose-synthesiser
     restart: on-failure
@@ -245,7 +250,53 @@ services:
     - run-service
     - renderer
     - --running
-    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer
+    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer,live-view
+    - --cameras
+    - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
+    environment:
+      KAGAMI_BIND_HOST: 0.0.0.0
+      KAGAMI_LOG: ${KAGAMI_LOG:-INFO}
+      KAGAMI_CURVE: ${KAGAMI_CURVE:-}
+      KAGAMI_KEYS_DIR: /data/keys
+      KAGAMI_HOST_CAPTURE: capture
+      KAGAMI_HOST_BLOB_TRACKER: blob-tracker
+      KAGAMI_HOST_TRIANGULATOR: triangulator
+      KAGAMI_HOST_AFFORDANCE_ENGINE: affordance-engine
+      KAGAMI_HOST_POSE_SYNTHESISER: pose-synthesiser
+      KAGAMI_HOST_RENDERER: renderer
+      KAGAMI_HOST_LIVE_VIEW: live-view
+      KAGAMI_HOST_RECORDER: recorder
+      KAGAMI_CLIENT: renderer
+    restart: on-failure
+    volumes:
+    - ${KAGAMI_DATA:-./data}:/data
+    ports:
+    - 127.0.0.1:5695:5695
+    - 127.0.0.1:5650:5650
+    healthcheck:
+      test:
+      - CMD
+      - kagami
+      - status
+      - --service
+      - renderer
+      - --wait
+      - '10'
+      - --cameras
+      - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
+      interval: 15s
+      timeout: 40s
+      retries: 4
+      start_period: 90s
+  live-view:
+    image: kagami:latest
+    build: .
+    command:
+    - kagami
+    - run-service
+    - live-view
+    - --running
+    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer,live-view
     - --cameras
     - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
     - --options
@@ -261,14 +312,14 @@ services:
       KAGAMI_HOST_AFFORDANCE_ENGINE: affordance-engine
       KAGAMI_HOST_POSE_SYNTHESISER: pose-synthesiser
       KAGAMI_HOST_RENDERER: renderer
+      KAGAMI_HOST_LIVE_VIEW: live-view
       KAGAMI_HOST_RECORDER: recorder
-      KAGAMI_CLIENT: renderer
+      KAGAMI_CLIENT: live-view
     restart: on-failure
     volumes:
     - ${KAGAMI_DATA:-./data}:/data
     ports:
-    - 127.0.0.1:5695:5695
-    - 127.0.0.1:5650:5650
+    - 127.0.0.1:5697:5697
     - 127.0.0.1:8080:8080
     healthcheck:
       test:
@@ -276,7 +327,7 @@ services:
       - kagami
       - status
       - --service
-      - renderer
+      - live-view
       - --wait
       - '10'
       - --cameras
@@ -293,7 +344,7 @@ services:
     - run-service
     - recorder
     - --running
-    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer
+    - capture,blob-tracker,triangulator,affordance-engine,pose-synthesiser,renderer,live-view
     - --cameras
     - ${KAGAMI_CAMERAS:-/opt/kagami/config/cameras/studio.yaml}
     - --options
@@ -309,6 +360,7 @@ services:
       KAGAMI_HOST_AFFORDANCE_ENGINE: affordance-engine
       KAGAMI_HOST_POSE_SYNTHESISER: pose-synthesiser
       KAGAMI_HOST_RENDERER: renderer
+      KAGAMI_HOST_LIVE_VIEW: live-view
       KAGAMI_HOST_RECORDER: recorder
       KAGAMI_CLIENT: recorder
     restart: on-failure

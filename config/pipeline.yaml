@@ -7,7 +7,8 @@
 # its options (checked against the module's OPTIONS: an unknown key is refused).
 #
 # A service with no per-tick output read by nobody (the renderer) ends the pipeline; the families
-# `sink_families()` finds are what a source's `rate: max` flow control follows.
+# `sink_families()` finds are what a source's `rate: max` flow control follows. `role: observer`
+# (the recorder) and `role: viewer` (the live view) read without being read: they end nothing.
 # `nice: N` (0-19) runs a service's processes at that CPU niceness: higher yields the CPU to the others.
 # `opencv_threads: N` (top level, or per service) sizes OpenCV's worker pool in each process; 0 is
 # OpenCV's default (one per core). 1 keeps a stage on one core: on 2 cores the pool's idle workers
@@ -88,13 +89,23 @@ services:
     inputs:
       skeleton: {policy: latest}
       scene: {policy: latest}
+      frames: {policy: latest}          # renders the room at each tick while skeleton and scene are down
+    outputs:
+      view: {port: 5650, hwm: 4}        # the rendered room per tick (JPEG): the end of the pipeline
+
+  live-view:                          # the web page: http://127.0.0.1:8080/ (a process of its own)
+    module: kagami.renderer.live_service
+    host: 127.0.0.1
+    role: viewer                        # shows what the pipeline made; `view` stays the pipeline's end
+    status_port: 5697
+    inputs:
+      view: {policy: latest}
       frames: {policy: latest}
       blobs: {policy: latest}
       markers: {policy: latest}
+      scene: {policy: latest}
       events: {policy: queue}
-    outputs:
-      view: {port: 5650, hwm: 4}        # the rendered room per tick (JPEG): the end of the pipeline
-    options: {web_port: 8080}           # the live view: http://127.0.0.1:8080/
+    options: {web_port: 8080}
 
   recorder:                           # `kagami up --record FILE.mcap`, `kagami record`
     module: kagami.recorder.service

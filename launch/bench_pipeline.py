@@ -79,7 +79,9 @@ class Result:
         return float(np.percentile(self.latency_ms, q)) if self.latency_ms else float("nan")
 
     def drops_before_renderer(self) -> int:
-        return int(sum(v for k, v in self.dropped.items() if not k.startswith("renderer")))
+        """Inputs dropped by the stages up to the skeleton (the renderer and the live view, which
+        only show the newest, are left out)."""
+        return int(sum(v for k, v in self.dropped.items() if not k.startswith(("renderer", "live-view"))))
 
 
 @dataclasses.dataclass(frozen=True)

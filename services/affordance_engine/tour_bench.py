@@ -41,7 +41,7 @@ def run_tour(tour: str = "tour", offset: int = 1700, timeout_s: float = 600.0, f
     """One pass of the tour through the whole pipeline: the tapped rows (tap --json)."""
     folder = Path(folder or tempfile.mkdtemp(prefix=f"kagami-{tour}-"))
     return tapped_run(tour, TOPICS, offset, timeout_s, folder,
-                      ("--set", "renderer.web=false", "--log-dir", str(folder / "logs"), *extra),
+                      ("--without", "live-view", "--log-dir", str(folder / "logs"), *extra),
                       tap_timeout_s=120.0)
 
 

@@ -168,13 +168,14 @@ def cmd_up(args) -> int:
     return sup.run()
 
 
+LIVE_VIEW = "live-view"   # the service serving the web page (config/pipeline.yaml)
+
+
 def _live_view_address(graph, services: list[str], overrides: dict) -> str | None:
-    """The renderer's live-view address, or None when the renderer does not run or serves none."""
-    if "renderer" not in services:
+    """The live view's address, or None when the live-view service does not run."""
+    if LIVE_VIEW not in services or LIVE_VIEW not in graph.services:
         return None
-    opts = {**graph.service("renderer").options, **overrides.get("renderer", {})}
-    if opts.get("web") is False:
-        return None
+    opts = {**graph.service(LIVE_VIEW).options, **overrides.get(LIVE_VIEW, {})}
     return f"http://{opts.get('web_host', '127.0.0.1')}:{opts.get('web_port', 8080)}/"
 
 

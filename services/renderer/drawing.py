@@ -149,6 +149,35 @@ def _part_geometry(part: dict) -> tuple[str, np.ndarray, np.ndarray, np.ndarray,
     return shape, position, rotation, size, np.clip(colour, 0.0, 1.0).tolist()
 
 
+def scene_parts(scene) -> tuple[list[tuple[str, tuple]], list[str]]:
+    """The drawable parts of a ``scene`` body and what is wrong with the rest (no GL: the renderer
+    draws the parts, the live view only counts the problems).
+
+    Returns:
+        ``[(key "<object>/<part>", (shape, position (3,), rotation (3, 3), scale (3,), rgba))]``,
+        and one problem per object or part that was skipped.
+    """
+    objects = (scene.get("objects") if isinstance(scene, dict) else None) or {}
+    if not isinstance(objects, dict):
+        return [], [f"scene objects must be a map of id -> object, got {type(objects).__name__}"]
+    out, problems = [], []
+    for oid, obj in objects.items():
+        if not isinstance(obj, dict):
+            problems.append(f"object {oid!r} must be a map {{kind, state, parts, ...}}, got {type(obj).__name__}")
+            continue
+        parts = obj.get("parts") or []
+        if not isinstance(parts, list):
+            problems.append(f"object {oid!r}: parts must be a list, got {type(parts).__name__}")
+            continue
+        for i, part in enumerate(parts):
+            name = part.get("name", str(i)) if isinstance(part, dict) else str(i)
+            try:
+                out.append((f"{oid}/{name}", _part_geometry(part)))
+            except (ValueError, TypeError) as exc:
+                problems.append(f"object {oid!r} part {name!r}: {exc}")
+    return out, problems
+
+
 class SceneParts:
     """The ``scene`` message's objects, drawn part by part (one node per ``<object>/<part>``)."""
 
@@ -160,32 +189,21 @@ class SceneParts:
     def update(self, scene: dict | None) -> list[str]:
         """Place every part of ``scene`` (None: hide all); parts gone since the last call are hidden.
         Returns the problems found (a bad part is skipped, the rest is drawn)."""
-        problems, seen = [], set()
-        objects = (scene or {}).get("objects") or {}
-        if not isinstance(objects, dict):
-            return [f"scene objects must be a map of id -> object, got {type(objects).__name__}"]
-        for oid, obj in objects.items():
-            parts = obj.get("parts") if isinstance(obj, dict) else None
-            for i, part in enumerate(parts or []):
-                name = part.get("name", str(i)) if isinstance(part, dict) else str(i)
-                key = f"{oid}/{name}"
-                try:
-                    shape, position, rotation, scale, rgba = _part_geometry(part)
-                except (ValueError, TypeError) as exc:
-                    problems.append(f"object {oid!r} part {name!r}: {exc}")
-                    continue
-                node = self.pool.nodes.get(key)
-                built = self.keys.get(key)
-                if node is None or built[0] != shape:
-                    if node is not None:
-                        self.pool.scene.remove_node(node)
-                    node = self.pool.add(key, shape, rgba)
-                    self.keys[key] = (shape, tuple(rgba))
-                elif built[1] != tuple(rgba):
-                    self.pool.set_colour(node, rgba)
-                    self.keys[key] = (shape, tuple(rgba))
-                self.pool.place(node, position, rotation, scale)
-                seen.add(key)
+        parts, problems = scene_parts(scene)
+        seen = set()
+        for key, (shape, position, rotation, scale, rgba) in parts:
+            node = self.pool.nodes.get(key)
+            built = self.keys.get(key)
+            if node is None or built[0] != shape:
+                if node is not None:
+                    self.pool.scene.remove_node(node)
+                node = self.pool.add(key, shape, rgba)
+                self.keys[key] = (shape, tuple(rgba))
+            elif built[1] != tuple(rgba):
+                self.pool.set_colour(node, rgba)
+                self.keys[key] = (shape, tuple(rgba))
+            self.pool.place(node, position, rotation, scale)
+            seen.add(key)
         for key in self.shown - seen:
             self.pool.hide(self.pool.nodes[key])
         self.shown = seen

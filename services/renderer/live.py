@@ -1,154 +1,142 @@
-"""The renderer stage without sockets: keeps the newest inputs, decides when to render, renders,
-and feeds the live view (:class:`~kagami.renderer.hub.LiveHub`) and an optional video file.
+"""The live view's stage without sockets: feeds :class:`~kagami.renderer.hub.LiveHub` (what the web
+page shows) from the bus, and writes the status panel's document.
 
-When to render (one picture per capture tick, newest state wins): a ``skeleton`` triggers a render;
-while no skeleton arrived for ``idle_s``, a ``scene`` does; while neither did, a camera frame does
-(so the room keeps coming, and ``rate: max`` keeps following the renderer, with a stage down).
-A trigger whose seq was already rendered is skipped (:class:`~kagami.runtime.ticks.TickOrder`), but
-a source that restarted (seq from 0 again, stamped later) is rendered afresh, and the first tick
-re-sent by the source's handshake sets :attr:`LiveView.first_again`: the shell sends that picture
-again for a source that has not seen it.
+- ``view`` (the renderer's JPEG, passed on as it came: the service keeps JPEGs encoded) is the room;
+- ``frames`` with the same tick's ``blobs`` and ``markers`` are each camera's picture, overlays drawn
+  lazily when a browser asks (:class:`~kagami.renderer.overlay.CameraOverlay`); with no tracker
+  running, a camera's frames are shown bare;
+- ``events`` are the latest events, ``scene`` the scene selector's state, ``status/*`` (read by the
+  shell) a row per service; what is missing (a camera, the tracker, the renderer, a skeleton, a
+  scene, a service) is said in words.
+
+It runs in a process of its own (``live-view`` in config/pipeline.yaml), so the page keeps showing
+cameras and status while the renderer is down, and a browser never waits for a render.
 """
 from __future__ import annotations
 
 import collections
-import dataclasses
 import logging
 import time
 from typing import Callable
 
-import cv2
 import numpy as np
 
+from kagami.blob_tracker.core import check_frame
+from kagami.runtime.errors import KagamiError
 from kagami.runtime.messages import EncodedImage, Message
-from kagami.runtime.ticks import TickOrder
+from kagami.triangulator.core import parse_blobs
+from kagami.triangulator.panel import parse_markers
 
-from .core import RoomRenderer
+from .drawing import scene_parts
 from .hub import LiveHub
-from .options import Options
+from .options import LiveOptions
 from .overlay import CameraOverlay, encode_jpeg
 from .selector_view import selector_summary
-from .viewpoint import viewpoint
 
 log = logging.getLogger(__name__)
 
-TRIGGERS = ("skeleton", "scene", "frames")  # by priority
 FRAMES_KEPT = 6                             # per camera, to pair a frame with its tick's blobs
 
 
 class LiveView:
     """Args:
-        opts: the renderer's options; rig: the cameras (names, and a viewpoint camera).
-        model: the skeleton model; hub: where the live view's pictures and status go (or None).
+        opts: the live view's options; rig: the cameras (names, image sizes); hub: where pictures
+            and status go.
         report: ``(kind, text)`` for bad input (``node.report_error``); count: ``(name, n)``.
         expected: instance names the status panel should list; absent: services of the graph
             that are not running.
     """
 
-    def __init__(self, opts: Options, rig, model, hub: LiveHub | None,
+    def __init__(self, opts: LiveOptions, rig, hub: LiveHub,
                  report: Callable[[str, str], None], count: Callable[..., None],
                  expected: list[str] = (), absent: list[str] = ()):
-        self.opts, self.hub, self.report, self.count = opts, hub, report, count
-        self.cameras = list(rig.names) if rig is not None else []
-        cam = viewpoint(opts.width, opts.height, opts.eye, opts.target, opts.focal, rig,
-                        None if opts.viewpoint == "free" else opts.viewpoint)
-        self.room = RoomRenderer(cam, model, room=opts.room, platform=opts.platform, shading=opts.shading,
-                                 threads=opts.gl_threads)
+        self.opts, self.rig, self.hub, self.report, self.count = opts, rig, hub, report, count
+        self.cameras = list(rig.names)
         self.overlays = {c: CameraOverlay() for c in self.cameras}
         self.frames: dict[str, collections.OrderedDict] = {c: collections.OrderedDict() for c in self.cameras}
         self.blobs: dict[str, Message | None] = {c: None for c in self.cameras}
         self.markers: dict[str, Message | None] = {c: None for c in self.cameras}
         self.seen: dict[str, float] = {}            # family or "<family>/<camera>" -> monotonic time
-        self.seqs = {"skeleton": -1, "scene": -1}
         self.events: collections.deque = collections.deque(maxlen=30)
         self.selector: dict | None = None           # the scene selector's state (selector_view)
         self.heartbeats: dict[str, tuple[dict, float]] = {}
         self.expected, self.absent = list(expected), list(absent)
-        self.ticks = TickOrder()                    # the ticks rendered since the source (re)started
-        self.first_again = False                    # the last input re-sent the first tick rendered
-        self.render_error: str | None = None
+        self.room_note = ""                         # what the newest room picture lacks (the renderer says)
         self.started = time.monotonic()
-        self.video = None
-        for name in ("renders", "render_failures", "bad_parts", "events"):
+        for name in ("room_pictures", "events"):
             count(name, 0)
 
     # --- inputs -----------------------------------------------------------------------------
-    def take(self, msg: Message) -> bool:
-        """Keep what ``msg`` says; True when it should trigger a render now."""
+    def take(self, msg: Message) -> None:
+        """Keep what ``msg`` says and offer the hub what changed."""
         now, family = time.monotonic(), msg.family
         self.seen[family] = now
         body = msg.body if isinstance(msg.body, dict) else {}
-        if family == "skeleton":
-            try:
-                self.room.set_skeleton(body)
-                self.seqs["skeleton"] = msg.seq
-            except (ValueError, KeyError, TypeError, AttributeError) as exc:
-                self.report("malformed", f"skeleton seq {msg.seq}: {exc}; the avatar is hidden until a good one")
+        if family == "view":
+            self._room(msg, body)
         elif family == "scene":
-            problems = self.room.set_scene(body)
-            self.seqs["scene"] = msg.seq
+            problems = scene_parts(msg.body)[1]
+            if problems:    # said once per message; the renderer skips the same parts
+                self.report("malformed", f"scene seq {msg.seq}: {'; '.join(problems)}")
             self.selector = selector_summary(body)
-            for p in problems:
-                self.count("bad_parts")
-                self.report("malformed", f"scene seq {msg.seq}: {p}")
         elif family == "events":
             self.count("events")
             self.events.append(f"{body.get('t_s', 0):.1f} s  {body.get('type', '?')}  {body.get('object', '')}"
                                + (f"  ({body['hand']})" if body.get("hand") else ""))
         elif family in ("frames", "blobs", "markers"):
             self._camera_input(msg, now)
-        self.first_again = False
-        if family not in TRIGGERS:
-            return False
-        order = self.ticks.classify(msg.seq, msg.stamp_ns, msg.topic)
-        if order == "restart":
-            log.info("%s seq %d after %d, stamped later: the source restarted; rendering afresh",
-                     msg.topic, msg.seq, self.ticks.last_seq)
-            self.ticks.restart()
-            order = "new"
-        self.ticks.saw(msg.seq, msg.stamp_ns, msg.topic)
-        self.first_again = order == "first_again"
-        return order == "new" and family == self._trigger(now)
 
-    def _trigger(self, now: float) -> str:
-        for family in TRIGGERS:
-            if now - self.seen.get(family, -1e9) <= self.opts.idle_s:
-                return family
-        return "frames"
+    def _room(self, msg: Message, body: dict) -> None:
+        image = body.get("image")
+        if isinstance(image, EncodedImage):
+            jpeg = image.data
+        elif isinstance(image, np.ndarray) and image.ndim == 3:   # a decoded picture (a test, a replay tool)
+            jpeg = encode_jpeg(np.ascontiguousarray(image), self.opts.jpeg_quality)
+        else:
+            self.report("malformed", f"view seq {msg.seq}: image is not a JPEG picture")
+            return
+        self.count("room_pictures")
+        self.room_note = str(body.get("note") or "")
+        self.hub.put_image("room", jpeg, {"seq": msg.seq, "stamp_ns": msg.stamp_ns,
+                                          "render_ms": body.get("render_ms", 0.0), "note": body.get("note", "")})
 
     def _camera_input(self, msg: Message, now: float) -> None:
+        """A frame, blobs or markers of one camera, checked as the tracker and the triangulator
+        check them (a bad one is reported and changes nothing shown)."""
         cam = msg.topic.split("/", 1)[1] if "/" in msg.topic else ""
-        if cam not in self.frames:
-            self.report("malformed", f"{msg.topic}: camera {cam!r} is not in the rig ({', '.join(self.cameras)})")
+        body = msg.body if isinstance(msg.body, dict) else {}
+        try:
+            if cam not in self.frames:
+                raise ValueError(f"camera {cam!r} is not in the rig ({', '.join(self.cameras)})")
+            if body.get("camera") != cam:
+                raise ValueError(f"the body says camera {body.get('camera')!r}; the topic says {cam!r}")
+            if msg.family == "frames":
+                image = check_frame(body.get("image"), self.rig[cam])
+            elif msg.family == "blobs":
+                parse_blobs(body, self.rig)
+            else:
+                parse_markers(body, None)
+        except (KagamiError, ValueError) as exc:
+            self.report("malformed", f"{msg.topic} seq {msg.seq}: {exc}")
             return
         self.seen[msg.topic] = now
         if msg.family == "frames":
-            image = msg.body.get("image")
-            if not isinstance(image, np.ndarray) or image.ndim != 3 or image.shape[2] != 3:
-                self.report("malformed", f"{msg.topic} seq {msg.seq}: image is not an (H, W, 3) array")
-                return
             kept = self.frames[cam]
             kept[msg.seq] = (image, msg.stamp_ns)
             while len(kept) > FRAMES_KEPT:
                 kept.popitem(last=False)
-            if now - self.seen.get(f"blobs/{cam}", -1e9) > self.opts.idle_s:
+            if now - self.seen.get(f"blobs/{cam}", -1e9) > self.opts.stale_s:
                 self._show_camera(cam, msg.seq)          # no tracker: show the image bare
         elif msg.family == "blobs":
-            if not isinstance(msg.body.get("blobs"), dict):
-                self.report("malformed", f"{msg.topic} seq {msg.seq}: blobs must be a map label -> blob or null")
-                return
             self.blobs[cam] = msg
-            self.overlays[cam].remember(msg.seq, msg.body)
+            self.overlays[cam].remember(msg.seq, body)
             self._show_camera(cam, msg.seq)
         else:
-            if not isinstance(msg.body.get("markers"), list):
-                self.report("malformed", f"{msg.topic} seq {msg.seq}: markers must be a list of {{id, corners}}")
-                return
             self.markers[cam] = msg
 
     def _show_camera(self, cam: str, seq: int) -> None:
         """Offer camera ``cam``'s frame of tick ``seq`` (else its newest) with the overlays."""
-        if self.hub is None or not self.frames[cam]:
+        if not self.frames[cam]:
             return
         kept = self.frames[cam]
         frame_seq = seq if seq in kept else next(reversed(kept))
@@ -171,51 +159,6 @@ class LiveView:
             self.heartbeats[body["instance"]] = (body, time.monotonic())
 
     # --- output -----------------------------------------------------------------------------
-    def render(self, parent: Message) -> tuple[np.ndarray, dict] | None:
-        """Render the current state for tick ``parent.seq``: (BGR picture, ``view`` body), or None
-        when rendering failed (reported, counted)."""
-        t0 = time.perf_counter()
-        try:
-            bgr = self.room.render(bgr=True)
-        except Exception as exc:  # noqa: BLE001 - GL errors come in many types; the live view goes on
-            self.count("render_failures")
-            self.render_error = f"rendering failed: {exc}"
-            self.report("render", self.render_error)
-            return None
-        self.render_error = None
-        jpeg = encode_jpeg(bgr, self.opts.jpeg_quality)
-        render_ms = (time.perf_counter() - t0) * 1e3
-        self.ticks.handle(parent.seq, parent.stamp_ns, [parent.topic])
-        self.count("renders")
-        body = {"image": EncodedImage(jpeg, bgr.shape), "viewpoint": self.room.camera.name,
-                "width": bgr.shape[1], "height": bgr.shape[0], "render_ms": round(render_ms, 3),
-                "skeleton_seq": self.seqs["skeleton"], "scene_seq": self.seqs["scene"],
-                "avatar": bool(self.room.avatar.visible), "parts": len(self.room.parts.shown)}
-        if self.hub is not None:
-            self.hub.put_image("room", jpeg, {"seq": parent.seq, "stamp_ns": parent.stamp_ns,
-                                              "render_ms": render_ms, "note": self._room_note()})
-        if self.opts.video:
-            self._write_video(bgr)
-        return bgr, body
-
-    def _room_note(self) -> str:
-        now = time.monotonic()
-        if now - self.seen.get("skeleton", -1e9) > self.opts.stale_s:
-            return "no skeleton: the room without the avatar"
-        return ""
-
-    def _write_video(self, bgr: np.ndarray) -> None:
-        if self.video is None:
-            fourcc = cv2.VideoWriter_fourcc(*("mp4v" if self.opts.video.lower().endswith(".mp4") else "MJPG"))
-            self.video = cv2.VideoWriter(self.opts.video, fourcc, self.opts.video_fps, (bgr.shape[1], bgr.shape[0]))
-            if not self.video.isOpened():
-                self.report("video", f"cannot write {self.opts.video}; give a writable .mp4 or .avi path")
-                self.opts = _without_video(self.opts)
-                self.video = None
-                return
-            log.info("writing the rendered run to %s", self.opts.video)
-        self.video.write(bgr)
-
     def status_doc(self, heartbeat_s: float = 1.0) -> dict:
         """What the status panel shows: a row per expected instance, events, what is missing."""
         now = time.monotonic()
@@ -239,20 +182,10 @@ class LiveView:
                 missing.append(f"camera {cam}: " + ("no image yet" if age > 1e8 else f"no image for {age:.0f} s"))
             elif now - self.seen.get(f"blobs/{cam}", -1e9) > self.opts.stale_s:
                 missing.append(f"camera {cam}: no blobs (is the blob tracker running?)")
-        for family, what in (("skeleton", "no skeleton: no avatar (is the pose synthesiser running?)"),
-                             ("scene", "no scene: the avatar alone (is the affordance engine running?)")):
-            if now - self.seen.get(family, -1e9) > self.opts.stale_s:
-                missing.append(what)
-        if self.render_error:
-            missing.append(f"renderer: {self.render_error}")
+        if now - self.seen.get("view", -1e9) > self.opts.stale_s:
+            missing.append("no room picture (is the renderer running?)")
+        elif self.room_note:
+            missing.append(f"{self.room_note} (is the pose synthesiser running?)")
+        if now - self.seen.get("scene", -1e9) > self.opts.stale_s:
+            missing.append("no scene: the avatar alone (is the affordance engine running?)")
         return {"services": rows, "events": list(self.events), "missing": missing, "selector": self.selector}
-
-    def close(self) -> None:
-        if self.video is not None:
-            self.video.release()
-            log.info("wrote %s", self.opts.video)
-        self.room.close()
-
-
-def _without_video(opts: Options) -> Options:
-    return dataclasses.replace(opts, video=None)

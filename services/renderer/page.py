@@ -2,7 +2,7 @@
 internet).  It opens ``/ws``, shows the room and every camera (pictures pushed as JPEG, each
 acknowledged so the server sends the next), the services' status, the latest events and what is
 missing, the scene selector's state with a bar filling as a switch comes, reconnects by itself when
-the renderer restarts, and reports its receive latency.
+the live view restarts, and reports its receive latency.
 ``window.kagami`` exposes what it shows (counts, names, a hash of the room picture) for tests.
 """
 
@@ -109,7 +109,7 @@ function connect(){
   ws.binaryType = "blob";
   ws.onopen = () => { K.connected = true; $("conn").textContent = "live"; $("conn").className = "ok"; };
   ws.onclose = () => { K.connected = false; pending = null;
-    $("conn").textContent = "disconnected: the renderer is down or restarting; retrying…";
+    $("conn").textContent = "disconnected: the live view is down or restarting; retrying…";
     $("conn").className = "bad"; setTimeout(connect, 1000); };
   ws.onmessage = ev => {
     if (typeof ev.data === "string"){

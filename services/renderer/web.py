@@ -1,4 +1,4 @@
-"""The live view's web server: one page, one WebSocket, inside the renderer process.
+"""The live view's web server: one page, one WebSocket, inside the live-view process.
 
 aiohttp (HTTP and WebSocket in one asyncio library) runs on its own thread with its own event
 loop, so the bus loop never waits for a browser.  Routes:
@@ -7,8 +7,9 @@ loop, so the bus loop never waits for a browser.  Routes:
 - ``/ws``: the push channel.  The server sends ``{"type": "image", "stream", ...meta}`` (text) then
   the JPEG (binary), and a stream's next picture only after the browser acknowledged the last one
   (``{"type": "ack", "stream"}``): one picture in flight per stream, newest wins, so a slow browser
-  never builds a backlog.  Status (services, events, what is missing) goes as ``{"type":
-  "status"}`` twice a second.  The browser reports ``{"type": "latency", "stream", "samples_ms"}``:
+  never builds a backlog; and no camera picture while a room picture is in flight, so the room
+  never waits behind a camera in a busy browser.  Status (services, events, what is missing) goes
+  as ``{"type": "status"}`` twice a second.  The browser reports ``{"type": "latency", "stream", "samples_ms"}``:
   its receive time minus the picture's capture ``stamp_ns``;
 - ``/stats.json``: those latencies (p50/p90 per stream) and the number of browsers;
 - ``/snapshot.jpg``: the newest room picture.
@@ -30,9 +31,9 @@ from .page import PAGE
 log = logging.getLogger(__name__)
 
 STATUS_PERIOD_S = 0.5
-# The server's thread shares the GIL with the renderer's loop, which holds it while it renders
-# (pyrender is mostly Python).  At every socket call the server gives the GIL up and then waits up to
-# Python's switch interval (5 ms by default) to get it back: several times per picture sent.
+# The server's thread shares the GIL with the bus loop (decoding frames, drawing camera overlays).
+# At every socket call the server gives the GIL up and then waits up to Python's switch interval
+# (5 ms by default) to get it back: several times per picture sent.
 GIL_SWITCH_S = 0.0005
 
 
@@ -96,7 +97,7 @@ class LiveServer:
             raise ConfigError(f"the live view did not start on {self.host}:{self.port} within {timeout_s} s")
         if failure:
             raise ConfigError(f"the live view cannot listen on {self.host}:{self.port} ({failure[0]}); "
-                              "set another port with --set renderer.web_port=N (0: any free port)")
+                              "set another port with --set live-view.web_port=N (0: any free port)")
         self.hub.set_waker(self._wake_from_bus)
         sys.setswitchinterval(min(sys.getswitchinterval(), GIL_SWITCH_S))
         return self.url
@@ -154,7 +155,7 @@ class LiveServer:
 
         got = self.hub.image("room")
         if got is None:
-            return web.Response(status=503, text="no room picture yet: is the renderer receiving a skeleton?")
+            return web.Response(status=503, text="no room picture yet: is the renderer running (kagami status)?")
         return web.Response(body=got[1], content_type="image/jpeg")
 
     async def _ws(self, request):
@@ -205,6 +206,8 @@ class LiveServer:
                 for name, version in sorted(self.hub.versions().items(), key=lambda kv: kv[0] != "room"):
                     if name in client["inflight"] or client["sent"].get(name) == version:
                         continue
+                    if name != "room" and "room" in client["inflight"]:
+                        continue    # the browser is busy with the room: camera pictures wait for its ack
                     if name.startswith("camera/"):
                         wait = client["last"].get(name, 0.0) + self.camera_period - now
                         if wait > 0:

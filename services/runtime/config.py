@@ -63,12 +63,18 @@ class ServiceSpec:
     options: dict
     replicas: str = "single"  # single | per_camera
     role: str = "stage"  # stage | observer (reads every family, queued; ends no pipeline: the recorder)
+    #                      | viewer (reads the families it names; ends no pipeline: the live view)
     nice: int = 0  # CPU niceness of its processes (0..19; the renderer yields the CPU to the stages)
     opencv_threads: int = 1  # OpenCV worker threads of each of its processes (0: OpenCV's default, one per core)
 
     @property
     def observer(self) -> bool:
         return self.role == "observer"
+
+    @property
+    def ends_pipeline(self) -> bool:
+        """False for observers and viewers: what they read is still the pipeline's end."""
+        return self.role == "stage"
 
     @property
     def built(self) -> bool:
@@ -233,8 +239,9 @@ class Graph:
     def sink_families(self, running: list[str]) -> list[str]:
         """Per-tick families published by running services (not sources) that no running service
         reads: how far these have got is how far the pipeline has got.  Observers (the recorder)
-        read everything but end nothing: they are left out."""
-        running = [name for name in running if not self.service(name).observer]
+        read everything but end nothing, viewers (the live view) show what the pipeline made: both
+        are left out."""
+        running = [name for name in running if self.service(name).ends_pipeline]
         read = {f for name in running for f in self.service(name).inputs}
         out = []
         for name in running:

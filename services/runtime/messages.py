@@ -174,17 +174,18 @@ def _check_envelope(wire: Any) -> None:
         raise MessageError("'trace' must be a list of [stage, recv_ns, send_ns]")
 
 
-def _unpack_arrays(value: Any, buffers: Sequence[memoryview], used: set) -> Any:
+def _unpack_arrays(value: Any, buffers: Sequence[memoryview], used: set, keep_jpeg: bool = False) -> Any:
     if isinstance(value, dict):
         if ARRAY_KEY in value:
-            return _make_array(value, buffers, used)
-        return {k: _unpack_arrays(v, buffers, used) for k, v in value.items()}
+            return _make_array(value, buffers, used, keep_jpeg)
+        return {k: _unpack_arrays(v, buffers, used, keep_jpeg) for k, v in value.items()}
     if isinstance(value, list):
-        return [_unpack_arrays(v, buffers, used) for v in value]
+        return [_unpack_arrays(v, buffers, used, keep_jpeg) for v in value]
     return value
 
 
-def _make_array(desc: dict, buffers: Sequence[memoryview], used: set) -> np.ndarray:
+def _make_array(desc: dict, buffers: Sequence[memoryview], used: set, keep_jpeg: bool = False
+                ) -> np.ndarray | EncodedImage:
     index, shape = desc.get(ARRAY_KEY), desc.get("shape")
     if type(index) is not int or not 0 <= index < len(buffers):
         raise MessageError(f"array descriptor points at buffer {index!r}, but {len(buffers)} buffers came")
@@ -204,6 +205,10 @@ def _make_array(desc: dict, buffers: Sequence[memoryview], used: set) -> np.ndar
         raise MessageError(f"array {index} has a forbidden dtype {dtype}")
     encoding = desc.get("encoding", "raw")
     buf = buffers[index]
+    if encoding == "jpeg" and keep_jpeg:
+        if not (len(shape) == 3 and dtype == np.uint8 and buf.nbytes):
+            raise MessageError(f"array {index}: a jpeg must be a non-empty (H, W, 3) uint8 image, got {shape}")
+        return EncodedImage(bytes(buf), tuple(shape))
     if encoding == "jpeg":
         import cv2  # only needed for compressed images
 
@@ -241,13 +246,16 @@ def decode_map(frames: Sequence) -> tuple[str, dict]:
     return topic, wire
 
 
-def decode(frames: Sequence, recv_ns: int | None = None) -> Message:
-    """ZeroMQ frames -> :class:`Message` (arrays view the received buffers, read-only)."""
+def decode(frames: Sequence, recv_ns: int | None = None, keep_jpeg: bool = False) -> Message:
+    """ZeroMQ frames -> :class:`Message` (arrays view the received buffers, read-only).
+
+    With ``keep_jpeg`` a JPEG-encoded image stays an :class:`EncodedImage` (its bytes as sent, not
+    decoded): for a consumer that only passes the picture on (the live view)."""
     topic, wire = decode_map(frames)
     buffers = [_frame_bytes(f) for f in frames[2:]]
     used: set = set()
     if buffers or _ARRAY_KEY_BYTES in bytes(_frame_bytes(frames[1])):
-        body = {k: _unpack_arrays(v, buffers, used) for k, v in wire.items() if k not in ENVELOPE_KEYS}
+        body = {k: _unpack_arrays(v, buffers, used, keep_jpeg) for k, v in wire.items() if k not in ENVELOPE_KEYS}
     else:   # no array descriptor anywhere in the map: the body is the map (its maps shared with wire)
         body = {k: v for k, v in wire.items() if k not in ENVELOPE_KEYS}
     if len(used) != len(buffers):

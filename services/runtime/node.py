@@ -166,6 +166,7 @@ class Node(BaseNode):
             resolve: family -> endpoints publishing it (for :meth:`flow`).
         """
         super().__init__(service, instance, restarts)
+        self.keep_jpeg = False    # True: received JPEG images stay EncodedImage (a service's KEEP_JPEG)
         self._resolve = resolve
         self.heartbeat_s = heartbeat_s
         self._policies = {family: spec[1] for family, spec in inputs.items()}
@@ -253,7 +254,7 @@ class Node(BaseNode):
             if frames is None:
                 break
             try:
-                msg = decode(frames)
+                msg = decode(frames, keep_jpeg=self.keep_jpeg)
             except MessageError as exc:
                 self.report_error("malformed", str(exc))
                 continue

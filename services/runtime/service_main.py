@@ -102,6 +102,7 @@ def build(args) -> tuple[Node, ServiceContext, object]:
         status_endpoint=graph.bind_endpoint(inst, "status"),
         heartbeat_s=graph.heartbeat_s, restarts=int(os.environ.get("KAGAMI_RESTARTS", "0")),
         resolve=lambda family: graph.connect_endpoints(family, rig.names))
+    node.keep_jpeg = bool(getattr(module, "KEEP_JPEG", False))   # a service that only passes pictures on
     return node, ctx, module
 
 

@@ -91,8 +91,9 @@ def mean_rotation(rotations: Sequence[np.ndarray]) -> np.ndarray:
     return U @ D @ Vt
 
 
-def parse_markers(body: Mapping, ids: Sequence[int]) -> dict[int, np.ndarray]:
-    """The panel's markers of one ``markers/<cam>`` body: {id: (4, 2) pixels}; other ids ignored.
+def parse_markers(body: Mapping, ids: Sequence[int] | None) -> dict[int, np.ndarray]:
+    """The panel's markers of one ``markers/<cam>`` body: {id: (4, 2) pixels}; other ids ignored
+    (``ids`` None: every marker).
 
     Raises:
         MessageError: the body has no ``markers`` list or a marker's corners are not 4 [u, v] pairs.
@@ -105,7 +106,7 @@ def parse_markers(body: Mapping, ids: Sequence[int]) -> dict[int, np.ndarray]:
     for m in markers:
         try:
             mid = int(m["id"])
-            if mid not in ids:
+            if ids is not None and mid not in ids:
                 continue
             c = np.asarray(m["corners"], dtype=np.float64)
         except (KeyError, TypeError, ValueError) as exc:

@@ -50,23 +50,24 @@ def test_every_service_has_a_container_reached_by_its_service_name():
         assert ("profiles" in svc) == spec.observer  # the recorder runs only when asked
 
 
-def test_per_camera_replicas_renderer_port_and_observers(tmp_path):
+def test_per_camera_replicas_the_web_page_port_and_observers(tmp_path):
     g = _graph(tmp_path, {
         "capture": {"module": "toy_ticker", "status_port": 16690,
                     "outputs": {"frames": {"port": 16600, "per_camera": True}}},
         "tracker": {"module": "toy_echo", "status_port": 16691, "replicas": "per_camera",
                     "inputs": {"frames": None}, "outputs": {"blobs": {"port": 16610, "per_camera": True}}},
-        "renderer": {"module": "toy_echo", "status_port": 16695, "inputs": {"blobs": None},
-                     "outputs": {}},
+        "live-view": {"module": "toy_echo", "status_port": 16695, "inputs": {"blobs": None},
+                      "outputs": {}, "options": {"web_port": 8080}},
         "ghost": {"module": "kagami.not_written_yet", "status_port": 16696, "inputs": {"blobs": None}},
     })
     doc = yaml.safe_load(compose.generated_files(g)["docker-compose.yml"])
-    assert set(doc["services"]) == {"capture", "tracker-cam0", "tracker-cam1", "renderer", "ghost"}
+    assert set(doc["services"]) == {"capture", "tracker-cam0", "tracker-cam1", "live-view", "ghost"}
     cam1 = doc["services"]["tracker-cam1"]
     assert cam1["command"][-2:] == ["--replica", "1"] and "127.0.0.1:16710:16710" in cam1["ports"]
     assert cam1["environment"]["KAGAMI_ENDPOINT_BLOBS"] == "tcp://tracker-cam0:16610,tcp://tracker-cam1:16710"
-    assert "127.0.0.1:8080:8080" in doc["services"]["renderer"]["ports"]
-    assert doc["services"]["renderer"]["command"][-2:] == ["--options", '{"web_host": "0.0.0.0"}']
+    assert "127.0.0.1:8080:8080" in doc["services"]["live-view"]["ports"], "a service with web_port serves a page"
+    assert doc["services"]["live-view"]["command"][-2:] == ["--options", '{"web_host": "0.0.0.0"}']
+    assert not any("8080" in p for p in doc["services"]["capture"]["ports"])
 
 
 def test_check_reports_a_stale_file(tmp_path, capsys):

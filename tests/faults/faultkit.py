@@ -26,7 +26,7 @@ ROOT = config_dir().parent
 def write_pipeline(path: Path, port_offset: int, liveness_s: float | None = None,
                    cameras: str | None = None, edit=None) -> Path:
     """config/pipeline.yaml copied to ``path`` with every port shifted by ``port_offset``, the
-    camera file absolute, the renderer's live view on any free port, and ``edit(doc)`` applied."""
+    camera file absolute, the live view on any free port, and ``edit(doc)`` applied."""
     doc = yaml.safe_load((config_dir() / "pipeline.yaml").read_text())
     doc["cameras"] = str(Path(cameras) if cameras else (config_dir() / doc["cameras"]).resolve())
     if liveness_s is not None:

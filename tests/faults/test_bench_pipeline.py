@@ -32,7 +32,7 @@ def test_hops_split_each_stage_into_wait_and_work():
 
 
 def test_report_gives_ratios_to_the_first_configuration_and_counts_drops_before_the_renderer(tmp_path):
-    base = _result("2x30", [10.0] * 99 + [20.0], {"blob-tracker": 0, "renderer": 7})
+    base = _result("2x30", [10.0] * 99 + [20.0], {"blob-tracker": 0, "renderer": 7, "live-view": 4})
     other = _result("2x60", [20.0] * 99 + [40.0], {"blob-tracker": 3, "renderer": 9})
     assert base.drops_before_renderer() == 0 and other.drops_before_renderer() == 3
     text = report([base, other])

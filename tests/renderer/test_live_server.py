@@ -1,6 +1,7 @@
 """The live view's server over a real socket: the page is self-contained, pictures and status
-arrive on the WebSocket, one picture in flight per stream (newest wins for a slow browser), and the
-latencies a browser reports come back as figures."""
+arrive on the WebSocket, one picture in flight per stream (newest wins for a slow browser), camera
+pictures wait while a room picture is in flight, and the latencies a browser reports come back as
+figures."""
 from __future__ import annotations
 
 import asyncio
@@ -86,8 +87,32 @@ def test_one_picture_in_flight_per_stream_and_the_newest_next(live):
     assert urllib.request.urlopen(server.url + "snapshot.jpg", timeout=5).read() == b"pic7"
 
 
+def test_a_camera_picture_waits_while_a_room_picture_is_in_flight(live):
+    hub, server = live
+    stamp = time.time_ns()
+    hub.put_image("room", b"room1", {"seq": 1, "stamp_ns": stamp})
+
+    async def main():
+        async with aiohttp.ClientSession() as session:
+            async with session.ws_connect(server.url + "ws") as ws:
+                got = [g for g in await _receive(ws, 2) if g["type"] == "image"]
+                assert got and got[0]["stream"] == "room"
+                hub.put_image("camera/cam0", b"cam1", {"seq": 1, "stamp_ns": stamp})
+                await asyncio.sleep(0.3)
+                early = [g for g in await _receive(ws, 1) if g["type"] == "image"]
+                assert not early, "no camera picture while the browser has not acknowledged the room"
+                await ws.send_str(json.dumps({"type": "ack", "stream": "room"}))
+                while True:
+                    got = await _receive(ws, 1)
+                    if got[0]["type"] == "image":
+                        break
+                assert got[0]["stream"] == "camera/cam0" and got[0]["bytes"] == b"cam1"
+
+    asyncio.run(main())
+
+
 def test_a_taken_port_is_a_clear_error(live):
     _, server = live
     other = LiveServer(LiveHub(), port=server.port)
-    with pytest.raises(ConfigError, match="renderer.web_port"):
+    with pytest.raises(ConfigError, match="live-view.web_port"):
         other.start()

@@ -20,7 +20,7 @@ from kagami.runtime.testing import KagamiProcess, private_pipeline, run_kagami
 from browser import Browser, chromium_path, free_port
 
 pytestmark = pytest.mark.slow
-SERVICES = ["capture", "blob-tracker", "triangulator", "pose-synthesiser", "renderer"]
+SERVICES = ["capture", "blob-tracker", "triangulator", "pose-synthesiser", "renderer", "live-view"]
 # the overlay colours of kagami.renderer.overlay (BGR there), as RGB
 OVERLAY_RGB = [(255, 200, 60), (80, 220, 80), (60, 120, 255)]
 
@@ -60,7 +60,7 @@ def test_live_view_in_chromium_while_the_pipeline_runs(tmp_path):
     web_port = free_port()
     video = tmp_path / "run.mp4"
     up = KagamiProcess("up", "--pipeline", str(pipeline), "--no-table", "--duration", "150", "--scenario", "tea",
-                       "--set", f"renderer.web_port={web_port}", "--video", str(video),
+                       "--set", f"live-view.web_port={web_port}", "--video", str(video),
                        "--only", ",".join(SERVICES), "--log-dir", str(tmp_path / "logs"))
     url = f"http://127.0.0.1:{web_port}/"
     browser = None
@@ -137,7 +137,7 @@ def test_live_view_latency_with_a_camera_like_source(tmp_path):
     pipeline = private_pipeline(tmp_path)
     web_port = free_port()
     up = KagamiProcess("up", "--pipeline", str(pipeline), "--no-table", "--duration", "120",
-                       "--source", f"video:{clip}", "--loop", "--set", f"renderer.web_port={web_port}",
+                       "--source", f"video:{clip}", "--loop", "--set", f"live-view.web_port={web_port}",
                        "--only", ",".join(SERVICES), "--log-dir", str(tmp_path / "logs"))
     url = f"http://127.0.0.1:{web_port}/"
     browser = None

@@ -1,6 +1,6 @@
-"""Over real sockets: the renderer's `view` is the end of the graph, so `--rate max` replays a
-video folder at the renderer's pace without losing a tick, and the run ends by itself; `--video`
-holds one rendered picture per tick."""
+"""Over real sockets: the renderer's `view` is the end of the graph (the live view, which reads it,
+is a viewer and ends nothing), so `--rate max` replays a video folder at the renderer's pace without
+losing a tick, and the run ends by itself; `--video` holds one rendered picture per tick."""
 from __future__ import annotations
 
 import cv2
@@ -22,6 +22,7 @@ def test_the_renderer_is_the_sink_families_end(tmp_path):
     running = ["capture", "blob-tracker", "triangulator", "pose-synthesiser", "renderer"]
     assert graph.sink_families(running) == ["view"]
     assert graph.sink_families(["capture", "renderer"]) == ["view"]
+    assert graph.sink_families([*running, "live-view"]) == ["view"], "the live view reads view but ends nothing"
 
 
 @pytest.mark.slow
@@ -34,8 +35,9 @@ def test_rate_max_follows_the_renderer_and_loses_no_tick(tmp_path):
             writer.write({c.name: rng.integers(0, 255, (480, 640, 3), dtype=np.uint8) for c in rig}, None)
     video = tmp_path / "run.avi"
     code, out = run_kagami("up", "--no-table", "--pipeline", str(private_pipeline(tmp_path)),
-                           "--source", f"video:{tmp_path / 'clip'}", "--rate", "max", "--only", "capture,renderer",
-                           "--set", "renderer.web=false", "--set", "renderer.width=320", "--set", "renderer.height=240",
+                           "--source", f"video:{tmp_path / 'clip'}", "--rate", "max",
+                           "--only", "capture,renderer,live-view", "--set", "live-view.web_port=0",
+                           "--set", "renderer.width=320", "--set", "renderer.height=240",
                            "--video", str(video), timeout=150)
     assert code == 0, out[-3000:]
     assert "capture reached the end of its source" in out

@@ -1,5 +1,5 @@
 """The renderer's shell and stage with a FakeNode: one `view` per tick, what triggers a render, bad
-input counted (never fatal), the status panel's "missing" list, and the video file."""
+input counted (never fatal), and the video file.  The live view's stage: tests/renderer/test_live_view_stage.py."""
 from __future__ import annotations
 
 
@@ -9,9 +9,6 @@ import pytest
 
 from conftest import pose_synthesiser
 from kagami.renderer import service
-from kagami.renderer.hub import LiveHub
-from kagami.renderer.live import LiveView
-from kagami.runtime import body
 from kagami.runtime.cameras import CameraRig
 from kagami.runtime.context import ServiceContext
 from kagami.runtime.errors import ConfigError
@@ -21,7 +18,7 @@ from kagami.runtime.testing import FakeNode, make_message
 
 from test_render_picture import door
 
-SMALL = {"width": 160, "height": 120, "web": False}
+SMALL = {"width": 160, "height": 120}
 
 
 @pytest.fixture(scope="module")
@@ -102,7 +99,7 @@ def test_bad_input_is_counted_and_never_fatal(rig, skeleton):
                      make_message("markers/cam0", "markers", {"camera": "cam0", "markers": "none"}, seq=2),
                      make_message("skeleton", "skeleton", skeleton, seq=3)])
     service.run(node, ctx(rig))
-    assert node.status.malformed == 6
+    assert node.status.malformed == 2, "the bad skeleton and the bad part (frames only trigger renders here)"
     assert node.status.counters["bad_parts"] == 1
     assert "teapot" in "".join(str(node.status.last_error)) or node.status.last_error
     assert node.on("view")[-1].seq == 3 and node.on("view")[-1].body["avatar"]
@@ -115,29 +112,6 @@ def test_bad_options_are_refused_with_the_fix(rig):
         service.run(FakeNode([]), ctx(rig, viewpoint="cam9"))
 
 
-def test_the_status_panel_says_what_is_missing(rig, skeleton):
-    hub = LiveHub()
-    stage = LiveView(service.OPTIONS(**SMALL), rig, body.load(), hub, lambda *a: None, lambda *a: None,
-                     expected=["capture", "renderer"], absent=["affordance-engine"])
-    stage.started -= 10.0                      # past the start-up grace
-    stage.take(frame("cam0", 0))
-    stage.take(blobs("cam0", 0))
-    stage.take(make_message("skeleton", "skeleton", skeleton, seq=0))
-    stage.on_status({"instance": "renderer", "state": "running", "rate_in_hz": 30.0})
-    doc = stage.status_doc()
-    missing = " | ".join(doc["missing"])
-    assert "camera cam1: no image yet" in missing and "cam0" not in missing
-    assert "capture: no heartbeat yet" in missing and "affordance-engine: not running" in missing
-    assert "no scene" in missing and "no skeleton" not in missing
-    assert [r["service"] for r in doc["services"]] == ["capture", "renderer"]
-    assert doc["services"][1]["state"] == "running" and doc["services"][0]["state"] == "down"
-    version, jpeg, meta = hub.image("camera/cam0")
-    assert meta["blobs"] == 2 and meta["seq"] == 0
-    picture = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
-    assert picture.shape == (48, 64, 3) and np.abs(picture.astype(int) - 60).max() > 80, "overlays drawn"
-    stage.close()
-
-
 def test_video_option_writes_the_rendered_run(rig, skeleton, tmp_path):
     out = tmp_path / "run.mp4"
     node = FakeNode([make_message("skeleton", "skeleton", skeleton, seq=s) for s in range(5)])
@@ -147,23 +121,6 @@ def test_video_option_writes_the_rendered_run(rig, skeleton, tmp_path):
     while cap.read()[0]:
         n += 1
     assert n == 5 and int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)) == 160
-
-
-def test_with_the_tracker_down_cameras_are_shown_bare_and_it_is_said(rig):
-    hub = LiveHub()
-    stage = LiveView(service.OPTIONS(**SMALL), rig, body.load(), hub, lambda *a: None, lambda *a: None)
-    stage.started -= 10.0
-    for seq in range(2):
-        stage.take(frame("cam0", seq, value=90))
-        stage.take(frame("cam1", seq, value=90))
-    version, jpeg, meta = hub.image("camera/cam1")
-    assert meta["note"] == "no tracker output" and meta["blobs"] == 0 and meta["seq"] == 1
-    picture = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
-    assert picture.shape == (48, 64, 3)
-    missing = stage.status_doc()["missing"]
-    assert "camera cam0: no blobs (is the blob tracker running?)" in missing
-    assert not any("no image" in m for m in missing)
-    stage.close()
 
 
 def test_a_restarted_source_is_rendered_afresh_and_its_resent_first_tick_is_answered_again(rig, skeleton):

@@ -12,6 +12,8 @@ from kagami.affordance_engine.switching import SceneSwitcher
 from kagami.renderer import service
 from kagami.renderer.hub import LiveHub
 from kagami.renderer.live import LiveView
+from kagami.renderer.options import LiveOptions
+from kagami.renderer.stage import RenderStage
 from kagami.renderer.page import PAGE
 from kagami.renderer.selector_view import selector_summary
 from kagami.runtime import body
@@ -58,17 +60,20 @@ def test_the_summary_says_what_the_selector_does_and_how_far_the_switch_is(scene
     assert selector_summary({"objects": {"selector": "nonsense"}}) is None and selector_summary(None) is None
 
 
-def test_the_live_view_draws_the_shelf_and_ring_and_reports_the_selector(scenes):
+def test_the_renderer_draws_the_shelf_and_ring_and_the_live_view_reports_the_selector(scenes):
     rig = CameraRig.load(config_dir() / "cameras" / "studio.yaml")
-    stage = LiveView(service.OPTIONS(width=320, height=240, web=False), rig, body.load(), LiveHub(),
-                     lambda *a: None, lambda *a: None)
+    stage = RenderStage(service.OPTIONS(width=320, height=240), rig, body.load(), lambda *a: None, lambda *a: None)
+    live = LiveView(LiveOptions(), rig, LiveHub(), lambda *a: None, lambda *a: None)
     try:
-        stage.take(make_message("scene", "scene", scenes["rest"], seq=0))
-        before = stage.room.render().astype(int)
-        assert stage.status_doc()["selector"]["state"] == "hidden"
-        stage.take(make_message("scene", "scene", scenes["pressing"], seq=1))
+        for seq, name in enumerate(["rest", "pressing"]):
+            msg = make_message("scene", "scene", scenes[name], seq=seq)
+            stage.take(msg)
+            live.take(msg)
+            if name == "rest":
+                before = stage.room.render().astype(int)
+                assert live.status_doc()["selector"]["state"] == "hidden"
         after = stage.room.render().astype(int)
-        doc = stage.status_doc()
+        doc = live.status_doc()
         assert doc["selector"]["choice"] == "door" and doc["selector"]["state"] == "pressing"
         shown = {k.split("/", 1)[1] for k in stage.room.parts.shown if k.startswith("selector/")}
         assert shown == {"button:tea", "button:door", "button:handshake", "button:turntable", "ring:left_hand"}
