@@ -3,6 +3,7 @@ and ``--set``)."""
 from __future__ import annotations
 
 import dataclasses
+from typing import ClassVar
 
 from kagami.runtime.errors import ConfigError
 
@@ -26,6 +27,10 @@ class Options:
     idle_s: float = 1.0                     # a skeleton (else a scene, else frames) seen this recently
                                             #   decides when to render (seconds)
     stale_s: float = 2.0                    # no skeleton this long: the room is drawn without the avatar (s)
+
+    # options the live view took with it when it left the renderer: named in the error for an old config
+    MOVED: ClassVar[dict] = {"web": "live-view", "web_host": "live-view", "web_port": "live-view",
+                             "camera_fps": "live-view", "camera_width": "live-view"}
 
     def __post_init__(self):
         if self.width < 16 or self.height < 16 or self.width > 4096 or self.height > 4096:

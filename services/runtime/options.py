@@ -134,7 +134,9 @@ def resolve(service: str, spec: Any, *layers: dict | None, where: str = "config/
                               f"got {layer!r}")
         for key, value in layer.items():
             if key not in keys:
-                raise ConfigError(f"service {service!r}: unknown option {key!r} (from {where} or --set); "
+                moved = (getattr(spec, "MOVED", None) or {}).get(key)   # an options class's old keys
+                hint = f"; it moved to service {moved!r} (--set {moved}.{key}=...)" if moved else ""
+                raise ConfigError(f"service {service!r}: unknown option {key!r} (from {where} or --set){hint}; "
                                   f"known options: {', '.join(sorted(keys)) or 'none'}")
             merged[key] = value
     if not is_options_class(spec):

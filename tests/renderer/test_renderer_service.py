@@ -108,6 +108,8 @@ def test_bad_input_is_counted_and_never_fatal(rig, skeleton):
 def test_bad_options_are_refused_with_the_fix(rig):
     with pytest.raises(ConfigError, match="width x height"):
         ctx(rig, width=5)
+    with pytest.raises(ConfigError, match=r"'web_port'.*moved to service 'live-view' \(--set live-view.web_port"):
+        ctx(rig, web_port=9000)         # an old config: the live view left the renderer with its options
     with pytest.raises(ConfigError, match="not a camera of the rig"):
         service.run(FakeNode([]), ctx(rig, viewpoint="cam9"))
 
