@@ -57,6 +57,7 @@ class BlobTrackerShell:
         self.skin = load_skin(options.skin_model)
         self.states: dict[str, CameraTracker] = {}
         self.last_seq: dict[str, int] = {}
+        self.last_out: dict[str, tuple[int, int, list]] = {}   # camera -> (seq, stamp_ns, what it published)
         self.cross = CrossView(rig, options)
         self.face_seen_ns: dict[str, int] = {}     # camera -> capture time of its last face (or start)
         self.warned_ns: dict[str, int] = {}
@@ -80,6 +81,13 @@ class BlobTrackerShell:
                              f"({', '.join(self.rig.names)}); add it to the cameras file")
         camera = self.rig[cam_name]
         image = check_frame(body.get("image"), camera)
+        last = self.last_out.get(cam_name)
+        if last is not None and last[:2] == (msg.seq, msg.stamp_ns):
+            # the same tick again: the source's first-tick handshake re-sends it until the last
+            # stages report it.  Answered again, not tracked again: how many copies come depends on
+            # how fast the stages start, and stepping each would make the run depend on it.
+            node.count("frames_resent")
+            return last[2]
         state = self._state(cam_name, camera, msg.seq, node)
         if self.options.share_skin and state.seeding != "final":
             share_skin(self.states)
@@ -96,6 +104,7 @@ class BlobTrackerShell:
         pubs = [("blobs/" + cam_name, "blobs", blobs)]
         if out["markers"] is not None:
             pubs.append(("markers/" + cam_name, "markers", {"camera": cam_name, "markers": out["markers"]}))
+        self.last_out[cam_name] = (msg.seq, msg.stamp_ns, pubs)
         return pubs
 
     def _state(self, cam_name: str, camera, seq: int, node) -> CameraTracker:
