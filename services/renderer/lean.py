@@ -13,8 +13,8 @@ pixel for pixel).
 It covers what kagami draws: untextured metallic-roughness materials, directional lights, no shadow
 maps, triangles.  :func:`lean_supported` says whether a scene is inside that; the caller falls back
 to pyrender's own pass when it is not.  It uses pyrender 0.1.45's internals (``_update_context``,
-``_configure_forward_pass_viewport``, ``_get_camera_matrices``, ``_get_primitive_program``,
-``_sorted_mesh_nodes``); :func:`lean_available` checks they are there.
+``_configure_forward_pass_viewport``, ``_get_camera_matrices``, ``_compute_max_n_lights``,
+``_get_primitive_program``, ``_sorted_mesh_nodes``); :func:`lean_available` checks they are there.
 """
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ import ctypes
 
 import numpy as np
 
-_INTERNALS = ("_update_context", "_configure_forward_pass_viewport", "_get_camera_matrices",
+_INTERNALS = ("_update_context", "_configure_forward_pass_viewport", "_get_camera_matrices", "_compute_max_n_lights",
               "_get_primitive_program", "_sorted_mesh_nodes")
 
 
