@@ -1,24 +1,27 @@
 """What the cameras of one tracker process check against each other after each camera's frame.
 
 One home for the sequence the service shell and the evaluation chains run alike: the hand-label
-check (:mod:`.agreement`), the whole-image face search (:mod:`.face_search`) and the guided search
-for a hand one camera misses (:mod:`.guided`).
+check (:mod:`.agreement`), the whole-image face search (:mod:`.face_search`), the hand tracks of a
+camera that cannot see the face moved to where the cameras that can put them (:mod:`.relink`) and
+the guided search for a hand one camera misses (:mod:`.guided`).
 """
 from __future__ import annotations
 
 from .agreement import HandAgreement
 from .face_search import FaceSearch
 from .guided import GuidedSearch
+from .relink import HandRelink
 
 
 class CrossView:
     """Args:
         rig: the calibrated cameras; options: the tracker's options (``agree_hands``,
-        ``face_search_every``, ``guide_hands``)."""
+        ``face_search_every``, ``relink_hands``, ``guide_hands``)."""
 
     def __init__(self, rig, options):
         self.agreement = HandAgreement() if options.agree_hands else None
         self.search = FaceSearch(rig, every=options.face_search_every)
+        self.relink = HandRelink() if options.relink_hands else None
         self.guided = GuidedSearch() if options.guide_hands else None
 
     def after_step(self, name: str, tick: int, blobs: dict, states: dict) -> list[str]:
@@ -29,6 +32,8 @@ class CrossView:
             events.append("hand_labels_corrected")
         if self.search.after_step(name, tick, states) is not None:
             events.append("faces_found_by_search")
+        if self.relink is not None and self.relink.after_step(name, tick, blobs, states):
+            events.append("hands_moved_by_other_views")
         if self.guided is not None and self.guided.after_step(name, tick, blobs, states):
             events.append("hands_found_by_guidance")
         return events

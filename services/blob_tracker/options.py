@@ -32,6 +32,7 @@ class Options:
     skin_threshold: float = 0.5     # skin probability threshold of the learned model (0..1)
     share_skin: bool = True         # cameras of one process share the first learned skin model
     agree_hands: bool = True        # cameras of one process check their hand labels against each other
+    relink_hands: bool = True       # a faceless camera's hand tracks follow the face-seeing cameras' rays (relink.py)
     guide_hands: bool = True        # a hand one camera misses is looked for along another's ray (guided.py)
     face_search_every: int = 3      # frames between whole-image face searches while a camera has no face
     lost_after: int = 8             # frames missing before a label is re-acquired from priors

@@ -7,8 +7,10 @@ the topic's camera) or only some (``cameras: [cam0]``; the launcher's per-camera
 or channels, empty, a camera not in the rig) are reported as ``malformed`` and skipped.  Cameras of
 one process share the first learned skin model, check their hand labels against each other
 (``hand_labels_corrected``) and look for a hand one of them misses along another's ray through it
-(``hands_found_by_guidance``); a camera without a face for ``no_face_warn_s`` is reported
-(``error.no_face``, naming the camera and what was tried).  The work is in :mod:`.shell`.
+(``hands_found_by_guidance``); a camera that cannot see the face has its hand tracks moved to the
+blobs the face-seeing cameras' hand rays meet (``hands_moved_by_other_views``).  A camera without a
+face for ``no_face_warn_s`` is reported (``error.no_face``, naming the camera and what was tried).
+The work is in :mod:`.shell`.
 """
 from __future__ import annotations
 

@@ -1,0 +1,220 @@
+"""A hand track of a view that cannot see the face, moved to the blob another view's hand ray meets.
+
+A camera that sees the user's back or the side of the head has no face track, so nothing keeps its
+hand tracks off the skin it does see of the head (an ear, the neck, a cheek at the rim): a hand that
+passes near the head, or is re-acquired while the face is out of sight, can take that blob and
+keep it, while the real hand, once it comes back into view, is left as a candidate nobody holds.
+The view then reports a "clean" hand that no other view's hand ray meets, and the real one not at
+all; the triangulator can only drop both.
+
+A view that does see the face has labels the side-of-body prior and the face can check, and its
+clean hand reports are rays the hand lies on.  :class:`HandRelink` uses them, on one tick only (a
+hand moves 10 cm a tick at 3 m/s): for a camera with no clean face report and each hand that a
+face-seeing camera reports cleanly (``source: "blob"``, confidence >= ``min_conf``) on the same
+tick, it measures the gap (metres) between that ray and the ray of each of this camera's candidate
+blobs that neither the face nor the head holds, and when
+
+- exactly one candidate meets it (gap <= ``near_m``; the next best at least ``unique`` x farther
+  and ``margin_m`` more) at a point within ``reach_m`` of the face, and
+- this camera's own report of that hand misses the ray by more than ``far_m``, lies on the head,
+  or is missing,
+
+for ``confirm`` ticks in a row (one when it had no report), the hand's track is moved to that
+candidate (a new track id; unsettled).  A blob the other hand's track holds is taken only when that
+track moves too (a hand hidden in this view has its ray pass the other hand's blob by chance).
+The face point is where the face-seeing view's face ray meets a candidate of this
+view (that candidate is the head seen from behind or the side: a hand on it is wrong), or where two
+face-seeing views' face rays meet; without one, nothing is done, and neither when two guides name
+different candidates for one hand.
+
+The views of a tick are processed in turn: a faceless camera processed after a face-seeing one is
+corrected at once (its report of this tick too, with confidence ``confidence``); one processed
+before it is corrected when the face-seeing camera's reports come, from its next frame on.  A
+camera that sees the face is left to the label check of :mod:`.agreement` and the guided search of
+:mod:`.guided`.
+"""
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from .agreement import HANDS, ray_gap, ray_midpoint
+from .merge import report
+from .tracker import LABELS
+
+log = logging.getLogger(__name__)
+
+
+def _clean(b: dict | None, min_conf: float) -> bool:
+    return b is not None and b.get("source") == "blob" and b.get("confidence", 0.0) >= min_conf
+
+
+class HandRelink:
+    """Cross-view correction of the hand tracks of the cameras that cannot see the face.
+
+    Args:
+        near_m: a candidate's ray meets the guide's within this (metres).
+        far_m: this view's own report counts as wrong beyond this gap (metres).
+        unique: the second-best candidate's gap must exceed ``unique`` x the best's ...
+        margin_m: ... and the best's plus this (metres).
+        confirm: ticks in a row a wrong report must be out-voted before its track moves.
+        head_m: a candidate whose ray passes this close to a face-seeing view's face ray is the
+            head seen from behind or the side (metres).
+        reach_m: the hand lies within this distance of the face (metres).
+        min_conf: a guide's smallest confidence.
+        confidence: the confidence of a report from a moved track.
+    """
+
+    def __init__(self, near_m: float = 0.02, far_m: float = 0.06, unique: float = 3.0,
+                 margin_m: float = 0.03, confirm: int = 2, head_m: float = 0.06, reach_m: float = 1.0,
+                 min_conf: float = 0.8, confidence: float = 0.6):
+        self.near_m, self.far_m = float(near_m), float(far_m)
+        self.unique, self.margin_m = float(unique), float(margin_m)
+        self.confirm, self.head_m, self.reach_m = int(confirm), float(head_m), float(reach_m)
+        self.min_conf, self.confidence = float(min_conf), float(confidence)
+        self.guides: dict[str, tuple[int, dict]] = {}    # face-seeing camera -> (tick, label -> (2,) px)
+        self.faceless: dict[str, tuple[int, dict]] = {}  # other camera -> (tick, hand -> (2,) px or None)
+        self._votes: dict[tuple[str, str], tuple[int, int, int]] = {}  # (camera, hand) -> (cand, n, tick)
+        self.moves = 0
+
+    def after_step(self, name: str, tick: int, blobs: dict, states: dict) -> int:
+        """Camera ``name`` has processed ``tick``: if it sees the face, its clean reports guide the
+        faceless cameras already done with this tick (their tracks corrected for their next frame);
+        else it is corrected from the face-seeing cameras done with this tick (its tracks and
+        ``blobs``, in place).  Returns the hand tracks moved."""
+        if _clean(blobs.get("face"), self.min_conf):
+            self.faceless.pop(name, None)
+            self.guides[name] = (tick, {lab: np.asarray(blobs[lab]["centroid"], float) for lab in LABELS
+                                        if _clean(blobs.get(lab), self.min_conf)})
+            return sum(self._correct(other, tick, own, None, states)
+                       for other, (t, own) in list(self.faceless.items()) if t == tick)
+        self.guides.pop(name, None)
+        own = {h: None if blobs.get(h) is None else np.asarray(blobs[h]["centroid"], float) for h in HANDS}
+        self.faceless[name] = (tick, own)
+        return self._correct(name, tick, own, blobs, states)
+
+    def _correct(self, name: str, tick: int, own: dict, blobs: dict | None, states: dict) -> int:
+        """Correct camera ``name``'s hand tracks from this tick's guides (and ``blobs`` if given)."""
+        state = states.get(name)
+        seg = None if state is None else state.last_seg
+        guides = {other: clean for other, (t, clean) in self.guides.items()
+                  if t == tick and other != name and other in states}
+        head = None if seg is None or not seg.candidates or not guides else self._head(state, guides, states)
+        if head is None:
+            return 0
+        targets = {}
+        for hand in HANDS:
+            j = self._target(state, hand, own[hand], guides, states, *head)
+            if j is None:
+                self._votes.pop((name, hand), None)
+                continue
+            prev, n, last = self._votes.get((name, hand), (-1, 0, -1))
+            if last != tick:
+                n = n + 1 if prev == j else 1
+            self._votes[(name, hand)] = (j, n, tick)
+            if n >= (1 if own[hand] is None else self.confirm):
+                targets[hand] = j
+        if len(set(targets.values())) < len(targets):    # both hands on one blob: hands together
+            return 0
+        held = state.tracker.assigned
+        for hand in list(targets):     # the other hand's blob only if that track moves too
+            other = HANDS[1 - HANDS.index(hand)]
+            if held[LABELS.index(other)] == targets[hand] and other not in targets:
+                del targets[hand]
+        for hand, j in targets.items():
+            self._move(state, name, hand, j, blobs)
+            self._votes.pop((name, hand), None)
+        return len(targets)
+
+    def _head(self, state, guides: dict, states: dict) -> tuple[np.ndarray, int | None] | None:
+        """(the face's (3,) world point, the index of this view's candidate that is the head seen
+        from behind or the side, or None): where a face-seeing view's face ray meets a candidate of
+        this view (within ``head_m``; not one a guide's hand ray meets as well), else where two
+        face-seeing views' face rays meet; None without either."""
+        seg, cam = state.last_seg, state.camera
+        px = np.array([c.centroid for c in seg.candidates], float)
+        for other, clean in guides.items():
+            if "face" not in clean:
+                continue
+            gaps = ray_gap(cam, px, states[other].camera, np.repeat(clean["face"][None], len(px), axis=0))
+            k = int(np.argmin(gaps))
+            if not gaps[k] <= self.head_m:
+                continue
+            for g_name, g_clean in guides.items():
+                for hand in HANDS:
+                    if hand in g_clean and ray_gap(cam, px[k][None], states[g_name].camera,
+                                                   g_clean[hand][None])[0] <= self.near_m:
+                        return None               # a hand there, or the head: unsure
+            return ray_midpoint(cam, px[k], states[other].camera, clean["face"]), k
+        faces = [(states[o].camera, clean["face"]) for o, clean in guides.items() if "face" in clean]
+        for (cam_a, pa), (cam_b, pb) in zip(faces, faces[1:]):
+            if ray_gap(cam_a, pa[None], cam_b, pb[None])[0] <= self.head_m:
+                return ray_midpoint(cam_a, pa, cam_b, pb), None
+        return None
+
+    def _target(self, state, hand: str, own: np.ndarray | None, guides: dict, states: dict,
+                face: np.ndarray, head_k: int | None) -> int | None:
+        """The candidate index the face-seeing cameras put ``hand`` on if this view's report ``own``
+        (px) is wrong or missing, else None.
+        A report on the head (``head_k``) is wrong; a candidate whose ray meets the guide's farther
+        than ``reach_m`` from the ``face`` (world, metres) is not the hand."""
+        seg, cam = state.last_seg, state.camera
+        held = state.tracker.assigned
+        cands = [k for k in range(len(seg.candidates)) if k not in (held[0], head_k)]
+        if not cands:
+            return None
+        px = np.array([seg.candidates[k].centroid for k in cands], float)
+        on_head = own is not None and head_k is not None and held[LABELS.index(hand)] == head_k
+        chosen = None
+        for other, clean in guides.items():
+            if hand not in clean:
+                continue
+            guide_cam = states[other].camera
+            gaps = ray_gap(cam, px, guide_cam, np.repeat(clean[hand][None], len(cands), axis=0))
+            for i in range(len(cands)):
+                if np.isfinite(gaps[i]) and np.linalg.norm(
+                        ray_midpoint(cam, px[i], guide_cam, clean[hand]) - face) > self.reach_m:
+                    gaps[i] = np.inf
+            order = np.argsort(gaps)
+            best = float(gaps[order[0]])
+            nxt = float(gaps[order[1]]) if len(order) > 1 else np.inf
+            if not best <= self.near_m or nxt < max(self.unique * best, best + self.margin_m):
+                continue
+            if own is not None and not on_head and \
+                    ray_gap(cam, own[None], guide_cam, clean[hand][None])[0] <= self.far_m:
+                return None                     # this view's report fits a face-seeing view
+            k = cands[int(order[0])]
+            if chosen is not None and chosen != k:
+                return None                     # the guides disagree
+            chosen = k
+        return chosen
+
+    def _move(self, state, name: str, hand: str, k: int, blobs: dict | None) -> None:
+        """Move ``hand``'s track of camera ``name`` to candidate ``k`` (and report it from there in
+        ``blobs``, unless None: a camera whose reports of this tick are already out)."""
+        tracker = state.tracker
+        t = LABELS.index(hand)
+        other = LABELS.index(HANDS[1 - HANDS.index(hand)])
+        cand = state.last_seg.candidates[k]
+        if tracker.assigned[other] == k:     # (moved itself just after, when both hands move)
+            trk = tracker.tracks[other]
+            trk.pos, trk.missing, trk.area, trk.settled = None, 10**6, 0.0, 0
+            tracker.assigned[other] = -1
+            if blobs is not None:
+                blobs[LABELS[other]] = None
+        tr = tracker.tracks[t]
+        was = None if tr.pos is None else np.round(tr.pos, 0).tolist()
+        tr.pos, tr.vel = cand.centroid.astype(float), np.zeros(2)
+        tr.area, tr.size = float(cand.area), np.array(cand.bbox[2:], float)
+        tr.missing = tr.hidden = tr.merged_frames = tr.settled = tr.frames_tracked = 0
+        tr.merged, tr.border, tr.template = False, bool(cand.border), None
+        tr.track_id = tracker._next_id
+        tracker._next_id += 1
+        tracker.assigned[t] = k
+        if blobs is not None:
+            blobs[hand] = report(cand.centroid, cand.area, cand.bbox, cand.orientation_rad, self.confidence,
+                                 tr.track_id, [])
+        self.moves += 1
+        log.info("%s: %s track moved from %s to the blob at %s, where a view that sees the face puts it",
+                 name, hand, was, np.round(cand.centroid, 0).tolist())

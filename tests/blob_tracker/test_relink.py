@@ -1,0 +1,121 @@
+"""A camera that sees the user's back has a hand track on the head and the real hand untracked; a
+camera that sees the face moves it (the CMU clip on the room rig, issue 9).  Nothing is moved where
+this view's reports fit, where nothing gives the face's position, or where the only blob the ray
+meets is the other hand's."""
+import numpy as np
+
+from kagami.blob_tracker.core import CameraTracker
+from kagami.blob_tracker.merge import report
+from kagami.blob_tracker.relink import HandRelink
+from kagami.blob_tracker.segment import Candidate, Segmentation
+from kagami.runtime.cameras import CameraRig
+from kagami.runtime.paths import config_dir
+
+FACE, LEFT, RIGHT = np.array([0.0, -0.19, 1.17]), np.array([0.3, -0.42, 1.02]), np.array([-0.22, -0.58, 0.82])
+HEAD_BACK = FACE + np.array([0.0, 0.04, 0.0])     # the back of the head, seen by a camera behind
+
+
+def _rig():
+    return CameraRig.load(config_dir() / "cameras" / "room3.yaml")
+
+
+def _view(cam, parts: dict, held: list[str | None]):
+    """A camera's state after a frame whose candidates are the world points ``parts`` (name ->
+    (3,)), with the face, left and right tracks holding the candidates named by ``held``."""
+    state = CameraTracker(cam)
+    w, h = cam.image_size
+    names = list(parts)
+    cands = [Candidate(k + 1, cam.project(p[None])[0], 150.0, (0, 0, 12, 12), 0.0, 1.2, 1.0, 0.9, False)
+             for k, p in enumerate(parts.values())]
+    state.last_seg = Segmentation(cands, np.zeros((h // 2, w // 2), np.int32), np.zeros((h // 2, w // 2), np.uint8),
+                                  np.zeros((h // 2, w // 2, 3), np.uint8), 0.5)
+    state.tracker.assigned = [names.index(x) if x is not None else -1 for x in held]
+    blobs = {}
+    for t, (lab, x) in enumerate(zip(("face", "left_hand", "right_hand"), held)):
+        track = state.tracker.tracks[t]
+        if x is None:
+            blobs[lab] = None
+            continue
+        c = cands[names.index(x)]
+        track.pos, track.area, track.missing, track.track_id = c.centroid.copy(), c.area, 0, t
+        blobs[lab] = report(c.centroid, c.area, c.bbox, 0.0, 0.9, t, [])
+    return state, blobs
+
+
+def _guide(cam):
+    return {lab: report(cam.project(p[None])[0], 300.0, (0, 0, 10, 10), 0.0, 0.9, k, [])
+            for k, (lab, p) in enumerate((("face", FACE), ("left_hand", LEFT), ("right_hand", RIGHT)))}
+
+
+def _scene(rig, faceless="cam1", guide="cam0", held=("left", "head")):
+    """The faceless view: its left-hand track on the right hand's blob and its right-hand track on
+    the head (``held``), the left hand's blob free."""
+    state, blobs = _view(rig[faceless], {"head": HEAD_BACK, "left": LEFT, "right": RIGHT},
+                         [None, "right", "head"] if held == ("left", "head") else [None, *held])
+    return {faceless: state, guide: CameraTracker(rig[guide])}, blobs
+
+
+def test_a_faceless_views_hands_move_to_the_blobs_the_face_seeing_views_rays_meet():
+    rig = _rig()
+    states, blobs = _scene(rig)
+    relink = HandRelink()
+    moved = 0
+    for tick in (1, 2):                             # a wrong report is out-voted twice before it moves
+        assert relink.after_step("cam0", tick, _guide(rig["cam0"]), states) == 0
+        moved += relink.after_step("cam1", tick, blobs, states)
+        if tick == 1:
+            assert moved == 0 and blobs["left_hand"]["confidence"] == 0.9
+    assert moved == 2
+    cam = rig["cam1"]
+    for lab, p in (("left_hand", LEFT), ("right_hand", RIGHT)):
+        assert np.linalg.norm(np.array(blobs[lab]["centroid"]) - cam.project(p[None])[0]) < 0.5, lab
+        assert blobs[lab]["confidence"] < 0.8, "a moved track is not a clean guide for others"
+    tracks = states["cam1"].tracker.tracks
+    assert np.linalg.norm(tracks[1].pos - cam.project(LEFT[None])[0]) < 0.5
+    assert states["cam1"].tracker.assigned[1:] == [1, 2]
+
+
+def test_a_view_processed_before_the_face_seeing_one_is_corrected_for_its_next_frame():
+    rig = _rig()
+    states, blobs = _scene(rig)
+    relink = HandRelink()
+    for tick in (1, 2):                              # cam1 first: its reports of the tick are out
+        relink.after_step("cam1", tick, blobs, states)
+        relink.after_step("cam0", tick, _guide(rig["cam0"]), states)
+    assert blobs["left_hand"]["confidence"] == 0.9, "what was published is left as it was"
+    tracks = states["cam1"].tracker.tracks
+    assert np.linalg.norm(tracks[1].pos - rig["cam1"].project(LEFT[None])[0]) < 0.5
+    assert np.linalg.norm(tracks[2].pos - rig["cam1"].project(RIGHT[None])[0]) < 0.5
+
+
+def test_reports_that_fit_are_left_alone():
+    rig = _rig()
+    states, blobs = _scene(rig, held=("left", "right"))
+    relink = HandRelink()
+    for tick in (1, 2, 3):
+        relink.after_step("cam0", tick, _guide(rig["cam0"]), states)
+        assert relink.after_step("cam1", tick, blobs, states) == 0
+    assert states["cam1"].tracker.assigned[1:] == [1, 2]
+
+
+def test_nothing_moves_without_a_face_point_or_onto_the_other_hands_blob():
+    rig = _rig()
+    relink = HandRelink()
+    states, blobs = _scene(rig)
+    guide = _guide(rig["cam0"])
+    guide["face"] = None                             # no view sees the face: no face point, no guide
+    for tick in (1, 2, 3):
+        relink.after_step("cam0", tick, guide, states)
+        assert relink.after_step("cam1", tick, blobs, states) == 0
+    # the left hand hidden in the faceless view: its ray meets only the right hand's blob, held by
+    # the right-hand track, which fits -- it is not taken
+    state, blobs = _view(rig["cam1"], {"head": HEAD_BACK, "right": RIGHT}, [None, None, "right"])
+    states = {"cam1": state, "cam0": CameraTracker(rig["cam0"])}
+    guide = _guide(rig["cam0"])
+    guide["left_hand"] = report(rig["cam0"].project(RIGHT[None])[0] + (0.0, 0.0), 300.0, (0, 0, 10, 10),
+                                0.0, 0.9, 1, [])
+    guide["right_hand"] = None
+    for tick in (1, 2, 3):
+        relink.after_step("cam0", tick, guide, states)
+        assert relink.after_step("cam1", tick, blobs, states) == 0
+    assert state.tracker.assigned == [-1, -1, 1] and blobs["right_hand"]["confidence"] == 0.9
