@@ -15,6 +15,15 @@ report: its ray meets the guiding view's by construction, which is why only a bl
 explains, of skin, within reach of the face, counts).  The face in 3D is where this view's face and
 the guiding view's face rays meet (within ``face_gap_m``); without both, nothing is searched.
 
+A camera that cannot see the face (the user's back or side towards it) is searched too, from a
+guide that sees the face: the face point is then on the guide's face ray at the depth its size gives
+(:data:`~kagami.blob_tracker.face_search.FACE_AREA_M2`), ``reach_m`` widened by ``depth_slack`` of
+that depth for the size's error, and a component whose ray passes within ``head_m`` of the guide's
+face ray is not taken (it is the head's skin seen from the side).  While no view sees the face, the
+last face point is used for ``face_memory`` ticks, its reach widened by ``face_speed_m`` a tick.
+Tighter still, and with or without a face: a hand two views reported cleanly a few ticks ago
+(``hand_memory``) is looked for within ``hand_reach_m`` + ``hand_speed_m`` a tick of that 3D point.
+
 The views of a tick are processed in turn, so a camera is guided by the other cameras' reports of
 the same tick or, for the camera processed first, of the tick before (the band widened by
 ``stale_px`` for what a hand moves in a tick).  Only clean reports guide (the label's own blob,
@@ -26,6 +35,7 @@ import numpy as np
 import cv2
 
 from .agreement import HANDS, ray_gap, ray_midpoint
+from .face_search import FACE_AREA_M2
 from .merge import report
 from .segment import components
 from .tracker import LABELS
@@ -43,37 +53,78 @@ class GuidedSearch:
         min_conf: the guiding report's smallest confidence.
         confidence: the confidence a guided report gets.
         face_gap_m: the two views' face rays must pass this close for a face point.
+        depth_slack: share of the face's depth added to the reach where the depth comes from the
+            guide's face size (this view has no face).
+        head_m: in a view without a face, a component whose ray passes this close to the guide's
+            face ray is the head, not a hand (metres).
+        face_memory: ticks a face point is used after the last view that placed it lost the face ...
+        face_speed_m: ... with the reach widened by this much a tick (metres: 0.03 is 0.9 m/s).
+        hand_memory: ticks a hand's last 3D point (two clean views meeting within ``hand_gap_m``)
+            bounds its search instead, within ``hand_reach_m`` + ``hand_speed_m`` a tick (0.1 m a
+            tick is 3 m/s at 30 fps).
     """
 
     def __init__(self, reach_m: float = 1.0, band_px: float = 2.0, stale_px: float = 6.0, min_px: int = 3,
-                 min_conf: float = 0.8, confidence: float = 0.45, face_gap_m: float = 0.05):
+                 min_conf: float = 0.8, confidence: float = 0.45, face_gap_m: float = 0.05,
+                 depth_slack: float = 0.25, head_m: float = 0.06, face_memory: int = 60,
+                 face_speed_m: float = 0.03, hand_memory: int = 10, hand_gap_m: float = 0.02,
+                 hand_reach_m: float = 0.1, hand_speed_m: float = 0.1):
         self.reach_m, self.band_px, self.stale_px = float(reach_m), float(band_px), float(stale_px)
         self.min_px, self.min_conf, self.confidence = int(min_px), float(min_conf), float(confidence)
-        self.face_gap_m = float(face_gap_m)
+        self.face_gap_m, self.depth_slack, self.head_m = float(face_gap_m), float(depth_slack), float(head_m)
         self.latest: dict[str, tuple[int, dict]] = {}     # camera -> (tick, label -> (2,) clean px)
+        self.face_areas: dict[str, float] = {}             # camera -> its clean face's area (px)
+        self.face_memory, self.face_speed_m = int(face_memory), float(face_speed_m)
+        self.last_face: tuple[int, np.ndarray, float] | None = None    # (tick, (3,) point, reach m)
+        self.hand_memory, self.hand_gap_m = int(hand_memory), float(hand_gap_m)
+        self.hand_reach_m, self.hand_speed_m = float(hand_reach_m), float(hand_speed_m)
+        self.hands3d: dict[str, tuple[int, np.ndarray]] = {}             # hand -> (tick, (3,) point)
 
     def after_step(self, name: str, tick: int, blobs: dict, states: dict) -> int:
         """Record camera ``name``'s clean reports of ``tick``; fill the hands it misses (in
         ``blobs``, in place) from the other cameras.  Returns how many were found."""
-        self.latest[name] = (tick, {lab: np.asarray(b["centroid"], float) for lab, b in blobs.items()
-                                    if b is not None and b.get("source") == "blob"
-                                    and b.get("confidence", 0.0) >= self.min_conf})
+        clean = {lab: b for lab, b in blobs.items()
+                 if b is not None and b.get("source") == "blob" and b.get("confidence", 0.0) >= self.min_conf}
+        self.latest[name] = (tick, {lab: np.asarray(b["centroid"], float) for lab, b in clean.items()})
+        if "face" in clean:
+            self.face_areas[name] = float(clean["face"]["area"])
+        self._remember_hands(name, tick, states)
         state = states.get(name)
-        if state is None or state.last_seg is None or state.last_seg.skin is None or blobs.get("face") is None:
+        if state is None or state.last_seg is None or state.last_seg.skin is None:
             return 0
+        own_face = blobs.get("face")
+        guides = []                              # (other, age, clean, face point, reach, guide's face px)
+        for other, (t, clean) in sorted(self.latest.items(), key=lambda kv: -kv[1][0]):
+            age = tick - t
+            if other == name or other not in states or not 0 <= age <= 1:
+                continue
+            if own_face is not None:
+                face, reach, head = self._face(state.camera, own_face["centroid"], states[other].camera,
+                                               clean), self.reach_m, None
+            else:
+                face, reach = self._face_by_size(states[other].camera, clean, self.face_areas.get(other))
+                head = clean.get("face")
+            if face is not None:
+                self.last_face = (tick, face, reach)
+            guides.append((other, age, clean, face, reach, head))
         found = 0
         for lab in HANDS:
             if blobs.get(lab) is not None:
                 continue
-            for other, (t, clean) in sorted(self.latest.items(), key=lambda kv: -kv[1][0]):
-                age = tick - t
-                if other == name or other not in states or not 0 <= age <= 1 or lab not in clean:
+            for other, age, clean, face, reach, head in guides:
+                if lab not in clean:
                     continue
-                face = self._face(state.camera, blobs["face"]["centroid"], states[other].camera, clean)
-                if face is None:
-                    continue
-                hit = self._search(state, lab, states[other].camera, clean[lab], face,
-                                   self.band_px + age * self.stale_px)
+                centre, radius = face, reach
+                seen = self.hands3d.get(lab)
+                if seen is not None and 0 < tick - seen[0] <= self.hand_memory:     # where it just was
+                    centre, radius = seen[1], self.hand_reach_m + self.hand_speed_m * (tick - seen[0])
+                elif face is None:               # no view places the face now: where it was last
+                    if self.last_face is None or not 0 <= tick - self.last_face[0] <= self.face_memory:
+                        continue
+                    centre = self.last_face[1]
+                    radius = self.last_face[2] + self.face_speed_m * (tick - self.last_face[0])
+                hit = self._search(state, lab, states[other].camera, clean[lab], centre,
+                                   self.band_px + age * self.stale_px, radius, head)
                 if hit is not None:
                     blobs[lab] = hit
                     found += 1
@@ -89,16 +140,41 @@ class GuidedSearch:
             return None
         return ray_midpoint(cam, a[0], other_cam, b[0])
 
-    def _segment(self, cam, other_cam, px: np.ndarray, face: np.ndarray) -> np.ndarray | None:
+    def _remember_hands(self, name: str, tick: int, states: dict) -> None:
+        """The 3D point of each hand two cameras report cleanly on ``tick`` (rays within
+        ``hand_gap_m``), kept with its tick."""
+        tick_a, mine = self.latest[name]
+        for other, (t, clean) in self.latest.items():
+            if other == name or t != tick_a or other not in states or name not in states:
+                continue
+            for lab in HANDS:
+                if lab in mine and lab in clean:
+                    cam_a, cam_b = states[name].camera, states[other].camera
+                    if ray_gap(cam_a, mine[lab][None], cam_b, clean[lab][None])[0] <= self.hand_gap_m:
+                        self.hands3d[lab] = (tick, ray_midpoint(cam_a, mine[lab], cam_b, clean[lab]))
+
+    def _face_by_size(self, other_cam, clean: dict, area: float | None) -> tuple[np.ndarray | None, float]:
+        """((3,) world face point on the guide's face ray at the depth its area gives, or None; the
+        reach to use around it, metres)."""
+        if "face" not in clean or not area or area <= 0:
+            return None, self.reach_m
+        o, d = other_cam.rays(clean["face"][None])
+        fx, fy = other_cam.K[0, 0], other_cam.K[1, 1]
+        depth = float(np.sqrt(FACE_AREA_M2 * fx * fy / area))      # along the optical axis
+        d = d[0] / np.linalg.norm(d[0])
+        s = depth / max(float(d @ other_cam.forward), 1e-3)
+        return o[0] + s * d, self.reach_m + self.depth_slack * depth
+
+    def _segment(self, cam, other_cam, px: np.ndarray, face: np.ndarray, reach: float) -> np.ndarray | None:
         """(K, 2) full-res pixels of this view along the other view's ray through ``px`` where it
-        passes within ``reach_m`` of ``face``; None where it never does or is out of view."""
+        passes within ``reach`` (metres) of ``face``; None where it never does or is out of view."""
         o, d = other_cam.rays(np.asarray(px, float)[None])
         o, d = o[0], d[0] / np.linalg.norm(d[0])
         s0 = float(d @ (face - o))
         miss2 = float(np.sum((o + s0 * d - face) ** 2))
-        if miss2 >= self.reach_m ** 2:
+        if miss2 >= reach ** 2:
             return None
-        half = np.sqrt(self.reach_m ** 2 - miss2)
+        half = np.sqrt(reach ** 2 - miss2)
         s = np.linspace(max(0.05, s0 - half), s0 + half, 24)
         if s[-1] <= s[0]:
             return None
@@ -107,9 +183,12 @@ class GuidedSearch:
         pts = pts[np.isfinite(pts).all(axis=1) & (np.abs(pts) < far).all(axis=1)]
         return pts if len(pts) >= 2 else None           # (a straight line: the points left still lie on it)
 
-    def _search(self, state, lab: str, other_cam, px: np.ndarray, face: np.ndarray, band: float) -> dict | None:
+    def _search(self, state, lab: str, other_cam, px: np.ndarray, face: np.ndarray, band: float,
+                reach: float, head_px: np.ndarray | None = None) -> dict | None:
+        """The guided report of ``lab`` in this view, or None (``head_px``: the guide's face pixel,
+        for a view without a face, whose ray no hand found here may pass within ``head_m``)."""
         seg = state.last_seg
-        line = self._segment(state.camera, other_cam, px, face)
+        line = self._segment(state.camera, other_cam, px, face, reach)
         if line is None:
             return None
         unit = 1.0 / seg.scale
@@ -136,13 +215,15 @@ class GuidedSearch:
             return None
         in_band = np.bincount(comp[strip[y0:y1, x0:x1] > 0], minlength=n)[1:]
         areas = stats[1:, cv2.CC_STAT_AREA]
-        face_area = max(state.tracker.tracks[0].area, 1.0) * seg.scale ** 2
+        face_area = max(state.tracker.tracks[0].area or state.tracker.prior_area, 1.0) * seg.scale ** 2
         ok = (in_band > 0) & (areas >= self.min_px) & (areas < face_area)
         if not ok.any():
             return None
         best = 1 + int(np.argmax(np.where(ok, in_band, -1)))
         x, y, bw, bh, area = (int(v) for v in stats[best])
         centre = (cents[best] + (x0, y0)) * unit + shift
+        if head_px is not None and ray_gap(state.camera, centre[None], other_cam, head_px[None])[0] <= self.head_m:
+            return None
         box = (int((x + x0) * unit), int((y + y0) * unit), int(bw * unit), int(bh * unit))
         track = state.tracker.tracks[LABELS.index(lab)]
         return report(centre, area * unit * unit, box, 0.0, self.confidence, track.track_id, [], source="guided")
