@@ -48,6 +48,23 @@ def ray_gap(cam_a, px_a: np.ndarray, cam_b, px_b: np.ndarray) -> np.ndarray:
     return np.where(ok, gap, np.inf)
 
 
+def ray_meet(cam_a, px_a: np.ndarray, cam_b, px_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(:func:`ray_gap`'s (K,) gaps, (K, 3) midpoints of the closest approaches) of pixels ``px_a``
+    (K, 2) of ``cam_a`` and ``px_b`` (K, 2) of ``cam_b``, each camera's rays computed once."""
+    oa, da = cam_a.rays(np.asarray(px_a, float).reshape(-1, 2))
+    ob, db = cam_b.rays(np.asarray(px_b, float).reshape(-1, 2))
+    n = np.cross(da, db)
+    nn2 = np.sum(n * n, axis=1)
+    w = ob - oa
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta = np.sum(np.cross(w, db) * n, axis=1) / nn2
+        tb = np.sum(np.cross(w, da) * n, axis=1) / nn2
+        gap = np.abs(np.sum(w * n, axis=1)) / np.sqrt(nn2)
+    ok = np.isfinite(gap) & (ta > 0) & (tb > 0)
+    mid = 0.5 * ((oa + ta[:, None] * da) + (ob + tb[:, None] * db))
+    return np.where(ok, gap, np.inf), mid
+
+
 def ray_midpoint(cam_a, pa, cam_b, pb) -> np.ndarray:
     """(3,) midpoint of the closest approach of two pixels' rays (world, metres)."""
     oa, da = cam_a.rays(np.asarray(pa, float).reshape(1, 2))

@@ -34,7 +34,7 @@ from __future__ import annotations
 import numpy as np
 import cv2
 
-from .agreement import HANDS, ray_gap, ray_midpoint
+from .agreement import HANDS, ray_gap, ray_meet
 from .face_search import FACE_AREA_M2
 from .merge import report
 from .segment import components
@@ -92,6 +92,9 @@ class GuidedSearch:
         state = states.get(name)
         if state is None or state.last_seg is None or state.last_seg.skin is None:
             return 0
+        missing = [lab for lab in HANDS if blobs.get(lab) is None]
+        if not missing and tick % 5:             # the face point is kept fresh every 5th tick
+            return 0
         own_face = blobs.get("face")
         guides = []                              # (other, age, clean, face point, reach, guide's face px)
         for other, (t, clean) in sorted(self.latest.items(), key=lambda kv: -kv[1][0]):
@@ -108,9 +111,7 @@ class GuidedSearch:
                 self.last_face = (tick, face, reach)
             guides.append((other, age, clean, face, reach, head))
         found = 0
-        for lab in HANDS:
-            if blobs.get(lab) is not None:
-                continue
+        for lab in missing:
             for other, age, clean, face, reach, head in guides:
                 if lab not in clean:
                     continue
@@ -135,10 +136,8 @@ class GuidedSearch:
         """(3,) world face point from this view's and the other view's face rays, or None."""
         if "face" not in clean:
             return None
-        a, b = np.asarray(face_px, float)[None], clean["face"][None]
-        if not ray_gap(cam, a, other_cam, b)[0] <= self.face_gap_m:
-            return None
-        return ray_midpoint(cam, a[0], other_cam, b[0])
+        gap, mid = ray_meet(cam, np.asarray(face_px, float)[None], other_cam, clean["face"][None])
+        return mid[0] if gap[0] <= self.face_gap_m else None
 
     def _remember_hands(self, name: str, tick: int, states: dict) -> None:
         """The 3D point of each hand two cameras report cleanly on ``tick`` (rays within
@@ -147,11 +146,15 @@ class GuidedSearch:
         for other, (t, clean) in self.latest.items():
             if other == name or t != tick_a or other not in states or name not in states:
                 continue
-            for lab in HANDS:
-                if lab in mine and lab in clean:
-                    cam_a, cam_b = states[name].camera, states[other].camera
-                    if ray_gap(cam_a, mine[lab][None], cam_b, clean[lab][None])[0] <= self.hand_gap_m:
-                        self.hands3d[lab] = (tick, ray_midpoint(cam_a, mine[lab], cam_b, clean[lab]))
+            both = [lab for lab in HANDS if lab in mine and lab in clean]
+            if not both:
+                continue
+            cam_a, cam_b = states[name].camera, states[other].camera
+            gaps, mids = ray_meet(cam_a, np.array([mine[lab] for lab in both]), cam_b,
+                                  np.array([clean[lab] for lab in both]))
+            for lab, gap, mid in zip(both, gaps, mids):
+                if gap <= self.hand_gap_m:
+                    self.hands3d[lab] = (tick, mid)
 
     def _face_by_size(self, other_cam, clean: dict, area: float | None) -> tuple[np.ndarray | None, float]:
         """((3,) world face point on the guide's face ray at the depth its area gives, or None; the

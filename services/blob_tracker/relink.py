@@ -39,7 +39,7 @@ import logging
 
 import numpy as np
 
-from .agreement import HANDS, ray_gap, ray_midpoint
+from .agreement import HANDS, ray_gap, ray_meet, ray_midpoint
 from .merge import report
 from .tracker import LABELS
 
@@ -137,7 +137,7 @@ class HandRelink:
         for other, clean in guides.items():
             if "face" not in clean:
                 continue
-            gaps = ray_gap(cam, px, states[other].camera, np.repeat(clean["face"][None], len(px), axis=0))
+            gaps, mids = ray_meet(cam, px, states[other].camera, np.repeat(clean["face"][None], len(px), axis=0))
             k = int(np.argmin(gaps))
             if not gaps[k] <= self.head_m:
                 continue
@@ -146,7 +146,7 @@ class HandRelink:
                     if hand in g_clean and ray_gap(cam, px[k][None], states[g_name].camera,
                                                    g_clean[hand][None])[0] <= self.near_m:
                         return None               # a hand there, or the head: unsure
-            return ray_midpoint(cam, px[k], states[other].camera, clean["face"]), k
+            return mids[k], k
         faces = [(states[o].camera, clean["face"]) for o, clean in guides.items() if "face" in clean]
         for (cam_a, pa), (cam_b, pb) in zip(faces, faces[1:]):
             if ray_gap(cam_a, pa[None], cam_b, pb[None])[0] <= self.head_m:
@@ -171,11 +171,8 @@ class HandRelink:
             if hand not in clean:
                 continue
             guide_cam = states[other].camera
-            gaps = ray_gap(cam, px, guide_cam, np.repeat(clean[hand][None], len(cands), axis=0))
-            for i in range(len(cands)):
-                if np.isfinite(gaps[i]) and np.linalg.norm(
-                        ray_midpoint(cam, px[i], guide_cam, clean[hand]) - face) > self.reach_m:
-                    gaps[i] = np.inf
+            gaps, mids = ray_meet(cam, px, guide_cam, np.repeat(clean[hand][None], len(cands), axis=0))
+            gaps[np.linalg.norm(mids - face, axis=1) > self.reach_m] = np.inf
             order = np.argsort(gaps)
             best = float(gaps[order[0]])
             nxt = float(gaps[order[1]]) if len(order) > 1 else np.inf
