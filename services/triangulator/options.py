@@ -9,7 +9,7 @@ from kagami.runtime.errors import ConfigError
 # `kagami bench triangulator --accuracy --source projected --noise-px 1.5`), while the studio's
 # partly occluded hands give 3-5 px residuals with 2-5 cm 3D errors (end to end through the tracker).
 SMOOTHING_DEFAULTS = {"min_cutoff": 1.0, "beta": 10.0, "d_cutoff": 1.0, "max_gap_s": 0.5}
-GATE_DEFAULTS = {"max_accel_m_s2": 20.0, "slack_m": 0.03, "relock_frames": 3, "max_gap_s": 0.5}
+GATE_DEFAULTS = {"max_accel_m_s2": 50.0, "slack_m": 0.03, "relock_frames": 3, "max_gap_s": 0.5}
 
 
 def _map_option(name: str, value, defaults: dict, off: str) -> dict | None:

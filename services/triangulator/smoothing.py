@@ -117,8 +117,11 @@ class MotionGate:
     (reported missing: it is two views agreeing on a wrong point, e.g. a wild blob shifted along
     the epipolar line, which no reprojection test can see).  After ``relock_frames`` rejections in
     a row, or a gap longer than ``max_gap_s``, the new position is taken as it is (the gate never
-    locks a point out for long).  At 30 fps the defaults allow 5.2 cm off the prediction; the
-    synthetic studio's scripts stay below 1 m/s and 4.3 m/s².
+    locks a point out for long).  At 30 fps the defaults allow 8.6 cm off the prediction (a hand
+    taken for the other is 20 cm or more away).  Captured motion sets the acceleration: the CMU
+    clip's hands reach 3.8 m/s and, at 30 fps, 31 m/s² at the 99th percentile and 49 m/s² at most
+    (its right hand is above 20 m/s², the earlier default, in 1 frame in 10); the studio's scripts
+    stay below 1 m/s and 4.3 m/s².
 
     Args:
         n_points: P.
@@ -128,7 +131,7 @@ class MotionGate:
         max_gap_s: a longer gap restarts the point.
     """
 
-    def __init__(self, n_points: int, max_accel_m_s2: float = 20.0, slack_m: float = 0.03,
+    def __init__(self, n_points: int, max_accel_m_s2: float = 50.0, slack_m: float = 0.03,
                  relock_frames: int = 3, max_gap_s: float = 0.5):
         if max_accel_m_s2 <= 0 or slack_m < 0 or relock_frames < 1:
             raise ValueError("motion gate needs max_accel_m_s2 > 0, slack_m >= 0, relock_frames >= 1")
