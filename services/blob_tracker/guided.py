@@ -62,13 +62,15 @@ class GuidedSearch:
         hand_memory: ticks a hand's last 3D point (two clean views meeting within ``hand_gap_m``)
             bounds its search instead, within ``hand_reach_m`` + ``hand_speed_m`` a tick (0.1 m a
             tick is 3 m/s at 30 fps).
+        span_m: with neither that nor a face, a hand lies within this of the other hand's last 3D
+            point (metres: both arms outstretched).
     """
 
     def __init__(self, reach_m: float = 1.0, band_px: float = 2.0, stale_px: float = 6.0, min_px: int = 3,
                  min_conf: float = 0.8, confidence: float = 0.45, face_gap_m: float = 0.05,
                  depth_slack: float = 0.25, head_m: float = 0.06, face_memory: int = 60,
                  face_speed_m: float = 0.03, hand_memory: int = 10, hand_gap_m: float = 0.02,
-                 hand_reach_m: float = 0.1, hand_speed_m: float = 0.1):
+                 hand_reach_m: float = 0.1, hand_speed_m: float = 0.1, span_m: float = 1.8):
         self.reach_m, self.band_px, self.stale_px = float(reach_m), float(band_px), float(stale_px)
         self.min_px, self.min_conf, self.confidence = int(min_px), float(min_conf), float(confidence)
         self.face_gap_m, self.depth_slack, self.head_m = float(face_gap_m), float(depth_slack), float(head_m)
@@ -77,7 +79,7 @@ class GuidedSearch:
         self.face_memory, self.face_speed_m = int(face_memory), float(face_speed_m)
         self.last_face: tuple[int, np.ndarray, float] | None = None    # (tick, (3,) point, reach m)
         self.hand_memory, self.hand_gap_m = int(hand_memory), float(hand_gap_m)
-        self.hand_reach_m, self.hand_speed_m = float(hand_reach_m), float(hand_speed_m)
+        self.hand_reach_m, self.hand_speed_m, self.span_m = float(hand_reach_m), float(hand_speed_m), float(span_m)
         self.hands3d: dict[str, tuple[int, np.ndarray]] = {}             # hand -> (tick, (3,) point)
 
     def after_step(self, name: str, tick: int, blobs: dict, states: dict) -> int:
@@ -110,22 +112,17 @@ class GuidedSearch:
             if face is not None:
                 self.last_face = (tick, face, reach)
             guides.append((other, age, clean, face, reach, head))
+        reported = [k for lab, k in zip(LABELS, state.tracker.assigned) if k >= 0 and blobs.get(lab) is not None]
         found = 0
         for lab in missing:
             for other, age, clean, face, reach, head in guides:
                 if lab not in clean:
                     continue
-                centre, radius = face, reach
-                seen = self.hands3d.get(lab)
-                if seen is not None and 0 < tick - seen[0] <= self.hand_memory:     # where it just was
-                    centre, radius = seen[1], self.hand_reach_m + self.hand_speed_m * (tick - seen[0])
-                elif face is None:               # no view places the face now: where it was last
-                    if self.last_face is None or not 0 <= tick - self.last_face[0] <= self.face_memory:
-                        continue
-                    centre = self.last_face[1]
-                    radius = self.last_face[2] + self.face_speed_m * (tick - self.last_face[0])
+                centre, radius = self._bound(lab, tick, face, reach)
+                if centre is None:
+                    continue
                 hit = self._search(state, lab, states[other].camera, clean[lab], centre,
-                                   self.band_px + age * self.stale_px, radius, head)
+                                   self.band_px + age * self.stale_px, radius, head, reported)
                 if hit is not None:
                     blobs[lab] = hit
                     found += 1
@@ -155,6 +152,23 @@ class GuidedSearch:
             for lab, gap, mid in zip(both, gaps, mids):
                 if gap <= self.hand_gap_m:
                     self.hands3d[lab] = (tick, mid)
+
+    def _bound(self, lab: str, tick: int, face, reach: float) -> tuple[np.ndarray | None, float]:
+        """(centre (3,), radius m) of where hand ``lab`` may be, tightest first: near where two views
+        just met on it; within ``reach`` of the face point of this tick; within ``span_m`` of where
+        they just met on the other hand; within the widened reach of the last face point; else
+        (None, 0)."""
+        seen = self.hands3d.get(lab)
+        if seen is not None and 0 < tick - seen[0] <= self.hand_memory:
+            return seen[1], self.hand_reach_m + self.hand_speed_m * (tick - seen[0])
+        if face is not None:
+            return face, reach
+        other = self.hands3d.get(HANDS[1 - HANDS.index(lab)])
+        if other is not None and 0 <= tick - other[0] <= self.hand_memory:
+            return other[1], self.span_m + self.hand_speed_m * (tick - other[0])
+        if self.last_face is not None and 0 <= tick - self.last_face[0] <= self.face_memory:
+            return self.last_face[1], self.last_face[2] + self.face_speed_m * (tick - self.last_face[0])
+        return None, 0.0
 
     def _face_by_size(self, other_cam, clean: dict, area: float | None) -> tuple[np.ndarray | None, float]:
         """((3,) world face point on the guide's face ray at the depth its area gives, or None; the
@@ -187,9 +201,12 @@ class GuidedSearch:
         return pts if len(pts) >= 2 else None           # (a straight line: the points left still lie on it)
 
     def _search(self, state, lab: str, other_cam, px: np.ndarray, face: np.ndarray, band: float,
-                reach: float, head_px: np.ndarray | None = None) -> dict | None:
+                reach: float, head_px: np.ndarray | None = None, held: list | None = None) -> dict | None:
         """The guided report of ``lab`` in this view, or None (``head_px``: the guide's face pixel,
-        for a view without a face, whose ray no hand found here may pass within ``head_m``)."""
+        for a view without a face, whose ray no hand found here may pass within ``head_m``;
+        ``held``: the candidates of the labels this view reports, not searched; None: every
+        candidate a track holds -- a face track that holds a hand but reports nothing does not
+        hide it)."""
         seg = state.last_seg
         line = self._segment(state.camera, other_cam, px, face, reach)
         if line is None:
@@ -210,7 +227,7 @@ class GuidedSearch:
         m = 12                                   # margin: a component crossing the band, whole
         x0, y0, x1, y1 = max(0, bx - m), max(0, by - m), min(w, bx + bw + m), min(h, by + bh + m)
         skin = seg.skin[y0:y1, x0:x1].copy()
-        taken = [seg.candidates[k].index for k in state.tracker.assigned if k >= 0]
+        taken = [seg.candidates[k].index for k in (state.tracker.assigned if held is None else held) if k >= 0]
         if taken:
             skin[np.isin(seg.labels[y0:y1, x0:x1], taken)] = 0     # what another label's blob holds
         n, comp, stats, cents = components(skin)

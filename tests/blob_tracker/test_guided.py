@@ -97,32 +97,36 @@ def test_a_view_that_cannot_see_the_face_is_searched_at_the_depth_of_the_guides_
     search.after_step("cam0", 7, guide, states)
     assert search.after_step("cam1", 7, blobs, states) == 1
     assert np.linalg.norm(np.array(blobs["left_hand"]["centroid"]) - far.project(LEFT[None])[0]) < 1.5
-    # without the guide's face nothing places the face: nothing is searched
+    # without the guide's face (nor a hand two views met on) nothing places the hand: no search
     state, blobs = _far_view(far, left_hand_at=LEFT)
     blobs["face"] = None
-    del guide["face"]
+    del guide["face"], guide["right_hand"]
     search = GuidedSearch()
     search.after_step("cam0", 8, guide, states | {"cam1": state})
     assert search.after_step("cam1", 8, blobs, states | {"cam1": state}) == 0 and blobs["left_hand"] is None
 
 
-def test_with_no_face_in_any_view_a_hand_is_looked_for_near_where_two_views_last_met_on_it():
+@pytest.mark.parametrize("gap,right_seen,expected", [(1, False, 1), (12, False, 0), (12, True, 1)])
+def test_with_no_face_in_any_view_a_hand_is_looked_for_near_where_two_views_last_met_on_it(gap, right_seen,
+                                                                                            expected):
     """The user turned away from every camera (no face anywhere, for seconds): a hand both views
-    reported cleanly a tick ago bounds the search along the guide's ray; ten ticks on, it is too old."""
+    reported cleanly a tick ago bounds the search along the guide's ray; ten ticks on, it is too old,
+    unless the other hand, seen by both views now, bounds it (within both arms' span)."""
     rig = CameraRig.load(config_dir() / "cameras" / "room3.yaml")
     far, near = rig["cam1"], rig["cam0"]
     guide = _guide(near)
     del guide["face"]
-    for gap, expected in ((1, 1), (12, 0)):
-        state, blobs = _far_view(far, left_hand_at=LEFT + np.array([0.03, 0.0, 0.02]))
-        blobs["face"] = None
-        state.tracker.assigned = [-1, -1, 1]
-        states = {"cam1": state, "cam0": CameraTracker(near)}
-        search = GuidedSearch()
-        seen = dict(blobs, left_hand=report(far.project(LEFT[None])[0], 40.0, (0, 0, 6, 6), 0.0, 0.9, 1, []))
-        search.after_step("cam0", 6, guide, states)
-        search.after_step("cam1", 6, seen, states)             # both views on the left hand: a 3D point
-        moved = dict(guide, left_hand=report(near.project((LEFT + np.array([0.03, 0.0, 0.02]))[None])[0],
-                                             300.0, (0, 0, 10, 10), 0.0, 0.9, 1, []))
-        search.after_step("cam0", 6 + gap, moved, states)
-        assert search.after_step("cam1", 6 + gap, blobs, states) == expected, gap
+    if not right_seen:
+        del guide["right_hand"]
+    state, blobs = _far_view(far, left_hand_at=LEFT + np.array([0.03, 0.0, 0.02]))
+    blobs["face"] = None
+    state.tracker.assigned = [-1, -1, 1]
+    states = {"cam1": state, "cam0": CameraTracker(near)}
+    search = GuidedSearch()
+    seen = dict(blobs, left_hand=report(far.project(LEFT[None])[0], 40.0, (0, 0, 6, 6), 0.0, 0.9, 1, []))
+    search.after_step("cam0", 6, guide, states)
+    search.after_step("cam1", 6, seen, states)             # both views on the left hand: a 3D point
+    moved = dict(guide, left_hand=report(near.project((LEFT + np.array([0.03, 0.0, 0.02]))[None])[0],
+                                         300.0, (0, 0, 10, 10), 0.0, 0.9, 1, []))
+    search.after_step("cam0", 6 + gap, moved, states)
+    assert search.after_step("cam1", 6 + gap, blobs, states) == expected
