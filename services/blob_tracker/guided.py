@@ -8,21 +8,26 @@ depths where the ray passes within ``reach_m`` of the face -- and the hand is on
 
 :class:`GuidedSearch` looks there, in this view's skin mask before the opening and without the
 motion gate (a still hand has been absorbed by the background): skin components that cross the
-band of ``band_px`` around the segment, that no other label's blob holds, of at least ``min_px``
+band of ``band_px`` around the segment, that no label this view reports holds, of at least ``min_px``
 working pixels and smaller than the face; the one with most pixels in the band is the hand.  It is
 reported with ``source: "guided"`` and confidence ``confidence`` (the triangulator takes it like any
 report: its ray meets the guiding view's by construction, which is why only a blob no other label
-explains, of skin, within reach of the face, counts).  The face in 3D is where this view's face and
-the guiding view's face rays meet (within ``face_gap_m``); without both, nothing is searched.
+explains, of skin, within reach of where the hand can be, counts).  Where it can be, tightest first
+(:meth:`GuidedSearch._bound`):
 
-A camera that cannot see the face (the user's back or side towards it) is searched too, from a
-guide that sees the face: the face point is then on the guide's face ray at the depth its size gives
-(:data:`~kagami.blob_tracker.face_search.FACE_AREA_M2`), ``reach_m`` widened by ``depth_slack`` of
-that depth for the size's error, and a component whose ray passes within ``head_m`` of the guide's
-face ray is not taken (it is the head's skin seen from the side).  While no view sees the face, the
-last face point is used for ``face_memory`` ticks, its reach widened by ``face_speed_m`` a tick.
-Tighter still, and with or without a face: a hand two views reported cleanly a few ticks ago
-(``hand_memory``) is looked for within ``hand_reach_m`` + ``hand_speed_m`` a tick of that 3D point.
+- within ``hand_reach_m`` + ``hand_speed_m`` a tick of the 3D point where two views last met on
+  it cleanly, for ``hand_memory`` ticks;
+- within ``reach_m`` of the face: where this view's and the guide's face rays meet (within
+  ``face_gap_m``); in a camera that cannot see the face (the user's back or side towards it), on
+  the guide's face ray at the depth its size gives
+  (:data:`~kagami.blob_tracker.face_search.FACE_AREA_M2`), the reach widened by ``depth_slack`` of
+  that depth, and a component whose ray passes within ``head_m`` of the guide's face ray is not
+  taken (the head's own skin seen from the side);
+- within ``span_m`` of the other hand's recent 3D point (no view sees the face: the user turned
+  away from every camera);
+- within the reach of the last face point, widened by ``face_speed_m`` a tick, for
+  ``face_memory`` ticks;
+- else nothing is searched.
 
 The views of a tick are processed in turn, so a camera is guided by the other cameras' reports of
 the same tick or, for the camera processed first, of the tick before (the band widened by
