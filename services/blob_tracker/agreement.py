@@ -26,6 +26,8 @@ import logging
 
 import numpy as np
 
+from .merge import is_clean
+
 log = logging.getLogger(__name__)
 
 HANDS = ("left_hand", "right_hand")
@@ -109,7 +111,7 @@ class HandAgreement:
         Returns:
             True when this camera's labels were swapped (its ``blobs`` now say so).
         """
-        clean = [blobs.get(h) is not None and blobs[h].get("source") == "blob" for h in HANDS]
+        clean = [is_clean(blobs.get(h)) for h in HANDS]
         if not all(clean):
             self.latest.pop(name, None)
             return False

@@ -41,7 +41,7 @@ import cv2
 
 from .agreement import HANDS, ray_gap, ray_meet
 from .face_search import FACE_AREA_M2
-from .merge import report
+from .merge import is_clean, report
 from .segment import components
 from .tracker import LABELS
 
@@ -90,8 +90,7 @@ class GuidedSearch:
     def after_step(self, name: str, tick: int, blobs: dict, states: dict) -> int:
         """Record camera ``name``'s clean reports of ``tick``; fill the hands it misses (in
         ``blobs``, in place) from the other cameras.  Returns how many were found."""
-        clean = {lab: b for lab, b in blobs.items()
-                 if b is not None and b.get("source") == "blob" and b.get("confidence", 0.0) >= self.min_conf}
+        clean = {lab: b for lab, b in blobs.items() if is_clean(b, self.min_conf)}
         self.latest[name] = (tick, {lab: np.asarray(b["centroid"], float) for lab, b in clean.items()})
         if "face" in clean:
             self.face_areas[name] = float(clean["face"]["area"])

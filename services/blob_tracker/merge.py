@@ -136,6 +136,12 @@ def _label_at(seg: Segmentation, p) -> int:
     return int(seg.labels[y, x]) if 0 <= x < w and 0 <= y < h else 0
 
 
+def is_clean(b: dict | None, min_conf: float = 0.0) -> bool:
+    """A report of the label's own blob (``source: "blob"``) with confidence >= ``min_conf``: what
+    the cross-view checks trust another camera's report to be."""
+    return b is not None and b.get("source") == "blob" and b.get("confidence", 0.0) >= min_conf
+
+
 def report(c, area, bbox, theta, conf, tid, merged_with, source="blob") -> dict:
     """One label's entry of the ``blobs`` message (docs/contracts.md, schemas/blobs.schema.json)."""
     return {"centroid": [float(c[0]), float(c[1])], "area": float(area),

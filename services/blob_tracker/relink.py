@@ -40,14 +40,10 @@ import logging
 import numpy as np
 
 from .agreement import HANDS, ray_gap, ray_meet, ray_midpoint
-from .merge import report
+from .merge import is_clean, report
 from .tracker import LABELS
 
 log = logging.getLogger(__name__)
-
-
-def _clean(b: dict | None, min_conf: float) -> bool:
-    return b is not None and b.get("source") == "blob" and b.get("confidence", 0.0) >= min_conf
 
 
 class HandRelink:
@@ -83,10 +79,10 @@ class HandRelink:
         faceless cameras already done with this tick (their tracks corrected for their next frame);
         else it is corrected from the face-seeing cameras done with this tick (its tracks and
         ``blobs``, in place).  Returns the hand tracks moved."""
-        if _clean(blobs.get("face"), self.min_conf):
+        if is_clean(blobs.get("face"), self.min_conf):
             self.faceless.pop(name, None)
             self.guides[name] = (tick, {lab: np.asarray(blobs[lab]["centroid"], float) for lab in LABELS
-                                        if _clean(blobs.get(lab), self.min_conf)})
+                                        if is_clean(blobs.get(lab), self.min_conf)})
             return sum(self._correct(other, tick, own, None, states)
                        for other, (t, own) in list(self.faceless.items()) if t == tick)
         self.guides.pop(name, None)
@@ -206,8 +202,7 @@ class HandRelink:
         tr.area, tr.size = float(cand.area), np.array(cand.bbox[2:], float)
         tr.missing = tr.hidden = tr.merged_frames = tr.settled = tr.frames_tracked = 0
         tr.merged, tr.border, tr.template = False, bool(cand.border), None
-        tr.track_id = tracker._next_id
-        tracker._next_id += 1
+        tr.track_id = tracker.new_track_id()
         tracker.assigned[t] = k
         if blobs is not None:
             blobs[hand] = report(cand.centroid, cand.area, cand.bbox, cand.orientation_rad, self.confidence,

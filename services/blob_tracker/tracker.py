@@ -113,6 +113,11 @@ class LabelTracker:
         self.crossed_limit = int(crossed_limit)
         self.assigned: list[int] = [-1, -1, -1]   # candidate index per track this frame
 
+    def new_track_id(self) -> int:
+        """The next unused track id of this camera (a track started afresh)."""
+        self._next_id += 1
+        return self._next_id - 1
+
     def settled(self) -> int:
         """Frames both hands have been followed apart (see :attr:`Track.settled`)."""
         return min(self.tracks[LEFT].settled, self.tracks[RIGHT].settled)
@@ -311,8 +316,7 @@ class LabelTracker:
             partners = [self.tracks[j].label for j in range(3) if j != t and choice[j] == k]
             was_lost = tr.lost(self.lost_after)
             if was_lost:
-                tr.track_id = self._next_id
-                self._next_id += 1
+                tr.track_id = self.new_track_id()
                 tr.vel = np.zeros(2)
                 tr.frames_tracked = 0
             if was_lost or tr.missing:
