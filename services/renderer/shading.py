@@ -8,6 +8,7 @@ but for highlights.  Uniforms it does not declare are skipped by pyrender withou
 """
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import tempfile
@@ -70,18 +71,34 @@ void main()
 
 
 def lambert_shader_dir() -> str:
-    """A folder holding pyrender's shaders with ``mesh.frag`` replaced by :data:`LAMBERT_FRAG`
-    (created once per process)."""
+    """A folder holding pyrender's shaders with ``mesh.frag`` replaced by :data:`LAMBERT_FRAG`.
+
+    One folder per user and content (pyrender's shaders and this one, hashed), in the temp folder:
+    every renderer process of every run shares it, so none leaves a folder behind (it used to be
+    one new folder per process).  Built under a private name and renamed into place, so processes
+    starting together never read a half-written folder.
+    """
     global _DIR
     if _DIR is None:
         import pyrender
 
         source = os.path.join(os.path.dirname(pyrender.__file__), "shaders")
-        folder = tempfile.mkdtemp(prefix="kagami-shaders-")
-        for name in os.listdir(source):
-            shutil.copy(os.path.join(source, name), folder)
-        with open(os.path.join(folder, "mesh.frag"), "w") as f:
-            f.write(LAMBERT_FRAG)
+        files = {name: open(os.path.join(source, name), "rb").read() for name in sorted(os.listdir(source))}
+        files["mesh.frag"] = LAMBERT_FRAG.encode()
+        digest = hashlib.sha256(b"".join(n.encode() + b"\0" + data for n, data in files.items())).hexdigest()[:16]
+        folder = os.path.join(tempfile.gettempdir(), f"kagami-shaders-{os.getuid()}-{digest}")
+        if not os.path.isfile(os.path.join(folder, "mesh.frag")):
+            building = tempfile.mkdtemp(prefix="kagami-shaders-building-")
+            for name, data in files.items():
+                with open(os.path.join(building, name), "wb") as f:
+                    f.write(data)
+            try:
+                os.rename(building, folder)
+            except OSError:              # another process put it there first: theirs is the same
+                if os.path.isfile(os.path.join(folder, "mesh.frag")):
+                    shutil.rmtree(building, ignore_errors=True)
+                else:                    # something else holds the name: use this process's own
+                    folder = building
         _DIR = folder
     return _DIR
 

@@ -180,3 +180,22 @@ def test_the_lean_pass_draws_what_pyrenders_own_pass_draws(skeletons, shading):
             assert np.array_equal(bgr, ours[:, :, ::-1])
     finally:
         room.close()
+
+
+def test_renderer_processes_share_one_shader_folder_and_leave_none_behind(tmp_path):
+    """Every renderer process used to leave a new ``kagami-shaders-*`` folder in /tmp (hundreds
+    after a day of runs); now every process finds the one folder of this content."""
+    import os
+    import subprocess
+    import sys
+
+    code = "from kagami.renderer.shading import lambert_shader_dir as d; print(d())"
+    env = dict(os.environ, TMPDIR=str(tmp_path))
+    folders = {subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                              check=True).stdout.strip() for _ in range(3)}
+    assert len(folders) == 1
+    folder = folders.pop()
+    assert sorted(os.listdir(tmp_path)) == [os.path.basename(folder)], "a process left a folder of its own"
+    from kagami.renderer.shading import LAMBERT_FRAG
+    assert open(os.path.join(folder, "mesh.frag")).read() == LAMBERT_FRAG
+    assert len(os.listdir(folder)) > 5, "pyrender's other shaders are beside it"
