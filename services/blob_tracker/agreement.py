@@ -15,8 +15,11 @@ hands: noise gives millimetres, a blob that is not the other view's hand centime
 better than the straight pairing -- for ``confirm`` ticks in a row, one of the two cameras has its
 hand labels swapped.  Which one: with three cameras or more, the one the other cameras of that tick
 side against (a view that stays swapped is outvoted, instead of swapping the correct views in turn);
-else the one whose hand labels are the less settled (fewer frames since its hands last shared a
-blob or were re-acquired, :attr:`~kagami.blob_tracker.tracker.Track.settled`).  Two equally
+else the one that has no clean face report when the other has (a view of the user's back or the
+side of the head re-acquires hands by the side-of-body prior alone, which assumes a facing the
+user may not have: on the CMU clip held out, that view had mirrored its hands and was the more
+settled one); else the one whose hand labels are the less settled (fewer frames since its hands
+last shared a blob or were re-acquired, :attr:`~kagami.blob_tracker.tracker.Track.settled`).  Two equally
 settled cameras decide nothing (two cameras cannot outvote each other); neither does a pair of
 views where both pairings fit (the hands on one epipolar plane).
 """
@@ -99,6 +102,7 @@ class HandAgreement:
         self.confirm, self.min_settled = int(confirm), int(min_settled)
         self.latest: dict[str, tuple[int, np.ndarray]] = {}    # camera -> (tick, (2, 2) hand px)
         self._votes: dict[tuple[str, str], int] = {}
+        self.face_seen: dict[str, tuple[int, bool]] = {}    # camera -> (tick, a clean face report)
         self.swaps = 0
 
     def check(self, name: str, tick: int, blobs: dict, trackers: dict) -> bool:
@@ -117,6 +121,7 @@ class HandAgreement:
             return False
         px = np.array([blobs[h]["centroid"] for h in HANDS], float)
         self.latest[name] = (tick, px)
+        self.face_seen[name] = (tick, is_clean(blobs.get("face")))
         swapped_here = False
         for other, px_other in self._others(tick, trackers, name):
             key = tuple(sorted((name, other)))
@@ -165,7 +170,10 @@ class HandAgreement:
                  px_b: np.ndarray) -> tuple[str | None, str]:
         """Which of two disagreeing cameras to correct, and why: the one the other cameras of this
         tick side against (a majority: two cameras cannot outvote each other, three can), else the
-        less settled one (:attr:`~kagami.blob_tracker.tracker.Track.settled`), else neither."""
+        one that cannot see the face when the other can (a view of the user's back acquires hands
+        by the side-of-body prior alone, and the user may not face where it assumes: the face-seeing
+        view's labels are the ones :mod:`.relink` moves the other's to), else the less settled one
+        (:attr:`~kagami.blob_tracker.tracker.Track.settled`), else neither."""
         votes = {a: 0, b: 0}
         for third, px3 in self._others(tick, trackers, a, b):
             with_a = self._relation(trackers, third, px3, a, px_a)
@@ -177,6 +185,10 @@ class HandAgreement:
         if votes[a] != votes[b]:
             loser = a if votes[a] > votes[b] else b
             return loser, f"{max(votes.values())} other view(s) agree with {a if loser == b else b}"
+        face = {cam: self.face_seen.get(cam) == (tick, True) for cam in (a, b)}
+        if face[a] != face[b]:
+            loser = b if face[a] else a
+            return loser, f"{a if loser == b else b} sees the face, {loser} does not"
         s_a, s_b = trackers[a].tracker.settled(), trackers[b].tracker.settled()
         if max(s_a, s_b) < self.min_settled or s_a == s_b:
             return None, ""

@@ -49,6 +49,24 @@ def test_the_less_settled_camera_is_swapped_after_three_ticks():
     assert agree.swaps == 1
 
 
+def test_of_two_cameras_the_one_that_cannot_see_the_face_is_swapped_however_settled():
+    """CMU clip held out: the user turned from the view of cam2, which re-acquired the hands by the
+    side-of-body prior, mirrored; cam0 saw the face and had them right but had tracked its hands a
+    few frames less.  The faceless view is the one corrected, and only after three ticks."""
+    cams, trackers = _setup()
+    for t in trackers["cam2"].tracker.tracks[1:]:
+        t.settled = 200                     # the wrong view is the more settled one
+    agree = HandAgreement()
+    face = {"centroid": cams["cam0"].project(np.array([[0.0, -0.12, 1.19]]))[0].tolist(),
+            "source": "blob", "confidence": 0.9}
+    swapped = []
+    for tick in range(3):
+        agree.check("cam0", tick, {**_blobs(cams["cam0"]), "face": face}, trackers)
+        swapped.append(agree.check("cam2", tick, _blobs(cams["cam2"], swap=True), trackers))
+    assert swapped == [False, False, True]
+    assert trackers["cam0"].tracker.tracks[1].label == "left_hand" and agree.swaps == 1
+
+
 def test_equally_settled_cameras_decide_nothing():
     cams, trackers = _setup()
     agree = HandAgreement()
