@@ -117,8 +117,10 @@ class MotionGate:
     (reported missing: it is two views agreeing on a wrong point, e.g. a wild blob shifted along
     the epipolar line, which no reprojection test can see).  After ``relock_frames`` rejections in
     a row, or a gap longer than ``max_gap_s``, the new position is taken as it is (the gate never
-    locks a point out for long).  At 30 fps the defaults allow 8.6 cm off the prediction (a hand
-    taken for the other is 20 cm or more away).  Captured motion sets the acceleration: the CMU
+    locks a point out for long) and the point starts afresh: no velocity from the last accepted
+    position, which may be the wrong one (a velocity from it would reject the next right ones too).
+    At 30 fps the defaults allow 8.6 cm off the prediction (a hand taken for the other is 20 cm or
+    more away).  Captured motion sets the acceleration: the CMU
     clip's hands reach 3.8 m/s and, at 30 fps, 31 m/s² at the 99th percentile and 49 m/s² at most
     (its right hand is above 20 m/s², the earlier default, in 1 frame in 10); the studio's scripts
     stay below 1 m/s and 4.3 m/s².
@@ -156,10 +158,11 @@ class MotionGate:
             near = off <= self.slack + self.a_max * dt ** 2 * np.where(np.isfinite(self.v).all(axis=1), 1, 4)
         accept = present & (fresh | near | (self.strikes + 1 >= self.relock))
         reject = present & ~accept
+        restart = fresh | (accept & ~near)     # relocked: the last accepted point may be the wrong one
         self.strikes = np.where(reject, self.strikes + 1, np.where(accept, 0, self.strikes))
         self.rejected += int(reject.sum())
         with np.errstate(invalid="ignore"):
-            new_v = np.where((accept & ~fresh)[:, None], (points - self.p) / dt[:, None], np.nan)
+            new_v = np.where((accept & ~restart)[:, None], (points - self.p) / dt[:, None], np.nan)
         self.v = np.where(accept[:, None], new_v, self.v)
         self.p = np.where(accept[:, None], points, self.p)
         self.t = np.where(accept, t_s, self.t)

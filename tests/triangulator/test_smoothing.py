@@ -55,3 +55,20 @@ def test_motion_gate_rejects_jumps_and_relocks():
     assert g(2.0, np.array([[-1.0, 0, 0]]))[0]                            # after a gap: fresh
     assert not g(2.0 + dt, np.array([[np.nan] * 3]))[0]
     assert g.rejected == 3
+
+
+def test_a_point_relocked_after_a_wrong_one_is_not_extrapolated_from_it():
+    """CMU clip, 3 cameras: after the hand was missing for 3 frames, two views agreed on a wrong
+    point (on the face, 0.7 m away), which the gate let through (after a gap a hand may have gone
+    far); the right points after it were rejected, relocked on the third, and the next two rejected
+    again, predicted from a velocity through the wrong point."""
+    from kagami.triangulator.smoothing import MotionGate
+    g = MotionGate(1, relock_frames=3)
+    dt = 1 / 30
+    hand = lambda k: np.array([[-0.2 + 0.2 * k * dt, 0.35, 0.95]])    # noqa: E731  (0.2 m/s)
+    assert all(g(k * dt, hand(k))[0] for k in range(5))
+    for k in (5, 6, 7):
+        g(k * dt, np.full((1, 3), np.nan))
+    assert g(8 * dt, np.array([[0.1, 0.26, 1.6]]))[0]                  # the wrong point, taken
+    took = [bool(g(k * dt, hand(k))[0]) for k in range(9, 15)]
+    assert took == [False, False, True, True, True, True], took
