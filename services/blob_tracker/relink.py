@@ -27,6 +27,12 @@ view (that candidate is the head seen from behind or the side: a hand on it is w
 face-seeing views' face rays meet; without one, nothing is done, and neither when two guides name
 different candidates for one hand.
 
+While no view sees the face (the user turned from every camera), two faceless views can still
+settle a hand whose clean reports do not meet (their rays pass more than ``far_m`` apart): the view
+whose report no candidate of the other meets, while exactly one free candidate of its own meets the
+other's report, holds the wrong blob, and its track is moved there after ``confirm`` ticks in a row
+(:meth:`HandRelink._mutual`); when both views, or neither, could be the wrong one, nothing is done.
+
 The views of a tick are processed in turn: a faceless camera processed after a face-seeing one is
 corrected at once (its report of this tick too, with confidence ``confidence``); one processed
 before it is corrected when the face-seeing camera's reports come, from its next frame on.  A
@@ -72,6 +78,7 @@ class HandRelink:
         self.guides: dict[str, tuple[int, dict]] = {}    # face-seeing camera -> (tick, label -> (2,) px)
         self.faceless: dict[str, tuple[int, dict]] = {}  # other camera -> (tick, hand -> (2,) px or None)
         self._votes: dict[tuple[str, str], tuple[int, int, int]] = {}  # (camera, hand) -> (cand, n, tick)
+        self.clean_hands: dict[str, tuple[int, set]] = {}  # faceless camera -> (tick, hands reported cleanly)
         self.moves = 0
 
     def after_step(self, name: str, tick: int, blobs: dict, states: dict) -> int:
@@ -88,7 +95,68 @@ class HandRelink:
         self.guides.pop(name, None)
         own = {h: None if blobs.get(h) is None else np.asarray(blobs[h]["centroid"], float) for h in HANDS}
         self.faceless[name] = (tick, own)
-        return self._correct(name, tick, own, blobs, states)
+        self.clean_hands[name] = (tick, {h for h in HANDS if is_clean(blobs.get(h), self.min_conf)})
+        moved = self._correct(name, tick, own, blobs, states)
+        if not moved and not any(t == tick for t, _ in self.guides.values()):
+            moved = self._mutual(name, tick, own, blobs, states)
+        return moved
+
+    def _mutual(self, name: str, tick: int, own: dict, blobs: dict, states: dict) -> int:
+        """No view sees the face on this tick: for each hand that this camera and another faceless
+        one both report cleanly but whose rays do not meet (> ``far_m``), the view whose report
+        nothing in the other view meets, while exactly one free candidate of it meets the other's
+        report (:meth:`_lonely`), has its track moved there (``confirm`` ticks in a row): this
+        camera at once, the other from its next frame."""
+        moved = 0
+        mine = self.clean_hands[name][1]
+        for other, (t, other_own) in list(self.faceless.items()):
+            if other == name or t != tick or other not in states or name not in states \
+                    or states[other].last_seg is None or states[name].last_seg is None:
+                continue                        # (both views' blobs are needed to tell which is wrong)
+            theirs = self.clean_hands.get(other, (-1, set()))[1]
+            for hand in HANDS:
+                if hand not in mine or hand not in theirs:
+                    continue
+                cam, other_cam = states[name].camera, states[other].camera
+                if ray_gap(cam, own[hand][None], other_cam, other_own[hand][None])[0] <= self.far_m:
+                    continue
+                here = self._lonely(states[name], hand, states[other], other_own[hand])
+                there = self._lonely(states[other], hand, states[name], own[hand])
+                if (here is None) == (there is None):
+                    continue                    # neither view, or both, could be the wrong one
+                wrong, k, out = (name, here, blobs) if here is not None else (other, there, None)
+                prev, n, last = self._votes.get((wrong, hand), (-1, 0, -1))
+                n = n + 1 if prev == k and last == tick - 1 else 1
+                self._votes[(wrong, hand)] = (k, n, tick)
+                if n >= self.confirm:
+                    self._move(states[wrong], wrong, hand, k, out, "where the other faceless view's "
+                               "report meets it (nothing there meets this view's)")
+                    self._votes.pop((wrong, hand), None)
+                    moved += 1
+        return moved
+
+    def _lonely(self, state, hand: str, other_state, other_px: np.ndarray) -> int | None:
+        """The index of the one candidate of ``state``'s view, held by neither the face nor the
+        other hand, whose ray meets the other view's report ``other_px`` of ``hand`` (within
+        ``near_m``, the next best ``unique`` x and ``margin_m`` farther), when this view's own report
+        of ``hand`` is not on it; else None."""
+        seg, held = state.last_seg, state.tracker.assigned
+        if seg is None or not seg.candidates:
+            return None
+        t = LABELS.index(hand)
+        other_hand = LABELS.index(HANDS[1 - HANDS.index(hand)])
+        cands = [k for k in range(len(seg.candidates)) if k not in (held[0], held[other_hand])]
+        if not cands:
+            return None
+        px = np.array([seg.candidates[k].centroid for k in cands], float)
+        gaps = ray_gap(state.camera, px, other_state.camera, np.repeat(other_px[None], len(cands), axis=0))
+        order = np.argsort(gaps)
+        best = float(gaps[order[0]])
+        nxt = float(gaps[order[1]]) if len(order) > 1 else np.inf
+        if not best <= self.near_m or nxt < max(self.unique * best, best + self.margin_m):
+            return None
+        k = cands[int(order[0])]
+        return None if held[t] == k else k
 
     def _correct(self, name: str, tick: int, own: dict, blobs: dict | None, states: dict) -> int:
         """Correct camera ``name``'s hand tracks from this tick's guides (and ``blobs`` if given)."""
@@ -183,7 +251,8 @@ class HandRelink:
             chosen = k
         return chosen
 
-    def _move(self, state, name: str, hand: str, k: int, blobs: dict | None) -> None:
+    def _move(self, state, name: str, hand: str, k: int, blobs: dict | None,
+              why: str = "where a view that sees the face puts it") -> None:
         """Move ``hand``'s track of camera ``name`` to candidate ``k`` (and report it from there in
         ``blobs``, unless None: a camera whose reports of this tick are already out)."""
         tracker = state.tracker
@@ -208,5 +277,5 @@ class HandRelink:
             blobs[hand] = report(cand.centroid, cand.area, cand.bbox, cand.orientation_rad, self.confidence,
                                  tr.track_id, [])
         self.moves += 1
-        log.info("%s: %s track moved from %s to the blob at %s, where a view that sees the face puts it",
-                 name, hand, was, np.round(cand.centroid, 0).tolist())
+        log.info("%s: %s track moved from %s to the blob at %s, %s", name, hand, was,
+                 np.round(cand.centroid, 0).tolist(), why)

@@ -119,3 +119,32 @@ def test_nothing_moves_without_a_face_point_or_onto_the_other_hands_blob():
         relink.after_step("cam0", tick, guide, states)
         assert relink.after_step("cam1", tick, blobs, states) == 0
     assert state.tracker.assigned == [-1, -1, 1] and blobs["right_hand"]["confidence"] == 0.9
+
+
+def test_with_no_view_seeing_the_face_the_view_whose_report_nothing_meets_is_moved():
+    """CMU clip 1.25 m off: the user turned from both cameras; one view's right-hand track sat on
+    a blob no ray of the other view meets, while the real hand was a free blob that the other
+    view's right hand meets.  After two ticks in a row that view's track is moved; the other's
+    is left alone."""
+    rig = _rig()
+    wrong = np.array([-0.05, -0.05, 1.45])                    # a patch of skin near the head
+    good, good_blobs = _view(rig["cam0"], {"left": LEFT, "right": RIGHT}, [None, "left", "right"])
+    bad, bad_blobs = _view(rig["cam1"], {"left": LEFT, "right": RIGHT, "patch": wrong}, [None, "left", "patch"])
+    states = {"cam0": good, "cam1": bad}
+    relink = HandRelink()
+    moved = []
+    for tick in (1, 2):
+        relink.after_step("cam0", tick, dict(good_blobs), states)
+        blobs = dict(bad_blobs)
+        moved.append(relink.after_step("cam1", tick, blobs, states))
+    assert moved == [0, 1]
+    assert bad.tracker.assigned[2] == 1 and good.tracker.assigned[1:] == [0, 1]
+    assert np.linalg.norm(np.asarray(blobs["right_hand"]["centroid"]) - rig["cam1"].project(RIGHT[None])[0]) < 0.5
+    # both views explained either way (each has a free blob the other's report meets): nothing
+    both, both_blobs = _view(rig["cam0"], {"left": LEFT, "right": RIGHT, "patch": wrong}, [None, "left", "right"])
+    bad, bad_blobs = _view(rig["cam1"], {"left": LEFT, "right": RIGHT, "patch": wrong}, [None, "left", "patch"])
+    states, relink = {"cam0": both, "cam1": bad}, HandRelink()
+    for tick in (1, 2, 3):
+        relink.after_step("cam0", tick, dict(both_blobs), states)
+        assert relink.after_step("cam1", tick, dict(bad_blobs), states) == 0
+
