@@ -29,7 +29,7 @@ import logging
 
 import numpy as np
 
-from .merge import is_clean
+from .merge import is_clean, sees_face
 
 log = logging.getLogger(__name__)
 
@@ -121,7 +121,7 @@ class HandAgreement:
             return False
         px = np.array([blobs[h]["centroid"] for h in HANDS], float)
         self.latest[name] = (tick, px)
-        self.face_seen[name] = (tick, is_clean(blobs.get("face")))
+        self.face_seen[name] = (tick, sees_face(blobs, trackers.get(name)))
         swapped_here = False
         for other, px_other in self._others(tick, trackers, name):
             key = tuple(sorted((name, other)))

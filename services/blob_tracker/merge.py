@@ -142,6 +142,23 @@ def is_clean(b: dict | None, min_conf: float = 0.0) -> bool:
     return b is not None and b.get("source") == "blob" and b.get("confidence", 0.0) >= min_conf
 
 
+FACE_SLIVER = 0.3   # a face report smaller than this share of the face expected (the prior's area)
+
+
+def sees_face(blobs: dict, state, min_conf: float = 0.0) -> bool:
+    """Camera ``state`` (a :class:`~kagami.blob_tracker.core.CameraTracker`) reports its face
+    cleanly (:func:`is_clean`) at no less than ``FACE_SLIVER`` of the face area its face prior
+    expects where the user is: what lets a view guide the others' hand labels.  Less is the edge of
+    a face turning away, or a hand the face track took while the user faced away from this camera
+    (CMU clip held out, 3 cameras: 12-45 px against 169 for 1.5 s, against 85-182 px for the face).
+    The same share as the smallest that confirms two views' faces (:mod:`.face_search`)."""
+    face = blobs.get("face")
+    if not is_clean(face, min_conf):
+        return False
+    prior = float(getattr(state.tracker, "prior_area", 0.0) or 0.0) if state is not None else 0.0
+    return prior <= 0 or float(face.get("area", 0.0)) >= FACE_SLIVER * prior
+
+
 def report(c, area, bbox, theta, conf, tid, merged_with, source="blob") -> dict:
     """One label's entry of the ``blobs`` message (docs/contracts.md, schemas/blobs.schema.json)."""
     return {"centroid": [float(c[0]), float(c[1])], "area": float(area),

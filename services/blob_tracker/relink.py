@@ -46,7 +46,7 @@ import logging
 import numpy as np
 
 from .agreement import HANDS, ray_gap, ray_meet, ray_midpoint
-from .merge import is_clean, report
+from .merge import is_clean, report, sees_face
 from .tracker import LABELS
 
 log = logging.getLogger(__name__)
@@ -86,7 +86,7 @@ class HandRelink:
         faceless cameras already done with this tick (their tracks corrected for their next frame);
         else it is corrected from the face-seeing cameras done with this tick (its tracks and
         ``blobs``, in place).  Returns the hand tracks moved."""
-        if is_clean(blobs.get("face"), self.min_conf):
+        if sees_face(blobs, states.get(name), self.min_conf):
             self.faceless.pop(name, None)
             self.guides[name] = (tick, {lab: np.asarray(blobs[lab]["centroid"], float) for lab in LABELS
                                         if is_clean(blobs.get(lab), self.min_conf)})

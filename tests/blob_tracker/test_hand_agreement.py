@@ -58,13 +58,24 @@ def test_of_two_cameras_the_one_that_cannot_see_the_face_is_swapped_however_sett
         t.settled = 200                     # the wrong view is the more settled one
     agree = HandAgreement()
     face = {"centroid": cams["cam0"].project(np.array([[0.0, -0.12, 1.19]]))[0].tolist(),
-            "source": "blob", "confidence": 0.9}
+            "source": "blob", "confidence": 0.9, "area": trackers["cam0"].tracker.prior_area}
     swapped = []
     for tick in range(3):
         agree.check("cam0", tick, {**_blobs(cams["cam0"]), "face": face}, trackers)
         swapped.append(agree.check("cam2", tick, _blobs(cams["cam2"], swap=True), trackers))
-    assert swapped == [False, False, True]
-    assert trackers["cam0"].tracker.tracks[1].label == "left_hand" and agree.swaps == 1
+    assert swapped == [False, False, True]      # cam2 swapped (its settled count starts again)
+    assert agree.swaps == 1 and all(t.settled == 0 for t in trackers["cam2"].tracker.tracks[1:])
+    # a "face" a fifth the size a face has there (a hand the face track took) decides nothing
+    cams, trackers = _setup()
+    for t in trackers["cam2"].tracker.tracks[1:]:
+        t.settled = 200
+    agree = HandAgreement()
+    sliver = dict(face, area=0.2 * trackers["cam0"].tracker.prior_area)
+    for tick in range(3):
+        agree.check("cam0", tick, {**_blobs(cams["cam0"]), "face": sliver}, trackers)
+        agree.check("cam2", tick, _blobs(cams["cam2"], swap=True), trackers)
+    assert agree.swaps == 1 and all(t.settled == 200 for t in trackers["cam2"].tracker.tracks[1:]), \
+        "without a face-sized face, the less settled view (cam0) is swapped, as before"
 
 
 def test_equally_settled_cameras_decide_nothing():
