@@ -15,7 +15,8 @@ hands: noise gives millimetres, a blob that is not the other view's hand centime
 better than the straight pairing -- for ``confirm`` ticks in a row, one of the two cameras has its
 hand labels swapped.  Which one: with three cameras or more, the one the other cameras of that tick
 side against (a view that stays swapped is outvoted, instead of swapping the correct views in turn);
-else the one that has no clean face report when the other has (a view of the user's back or the
+else the one that has no clean, face-sized face report (:func:`~kagami.blob_tracker.merge.sees_face`)
+when the other has (a view of the user's back or the
 side of the head re-acquires hands by the side-of-body prior alone, which assumes a facing the
 user may not have: on the CMU clip held out, that view had mirrored its hands and was the more
 settled one); else the one whose hand labels are the less settled (fewer frames since its hands
@@ -102,7 +103,7 @@ class HandAgreement:
         self.confirm, self.min_settled = int(confirm), int(min_settled)
         self.latest: dict[str, tuple[int, np.ndarray]] = {}    # camera -> (tick, (2, 2) hand px)
         self._votes: dict[tuple[str, str], int] = {}
-        self.face_seen: dict[str, tuple[int, bool]] = {}    # camera -> (tick, a clean face report)
+        self.face_seen: dict[str, tuple[int, bool]] = {}    # camera -> (tick, it sees the face)
         self.swaps = 0
 
     def check(self, name: str, tick: int, blobs: dict, trackers: dict) -> bool:

@@ -9,7 +9,8 @@ all; the triangulator can only drop both.
 
 A view that does see the face has labels the side-of-body prior and the face can check, and its
 clean hand reports are rays the hand lies on.  :class:`HandRelink` uses them, on one tick only (a
-hand moves 10 cm a tick at 3 m/s): for a camera with no clean face report and each hand that a
+hand moves 10 cm a tick at 3 m/s): for a camera that does not see the face (no clean, face-sized
+face report: :func:`~kagami.blob_tracker.merge.sees_face`) and each hand that a
 face-seeing camera reports cleanly (``source: "blob"``, confidence >= ``min_conf``) on the same
 tick, it measures the gap (metres) between that ray and the ray of each of this camera's candidate
 blobs that neither the face nor the head holds, and when
