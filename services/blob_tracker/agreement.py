@@ -16,13 +16,13 @@ better than the straight pairing -- for ``confirm`` ticks in a row, one of the t
 hand labels swapped.  Which one: with three cameras or more, the one the other cameras of that tick
 side against (a view that stays swapped is outvoted, instead of swapping the correct views in turn);
 else the one that has no clean, face-sized face report (:func:`~kagami.blob_tracker.merge.sees_face`)
-when the other has (a view of the user's back or the
-side of the head re-acquires hands by the side-of-body prior alone, which assumes a facing the
-user may not have: on the CMU clip held out, that view had mirrored its hands and was the more
-settled one); else the one whose hand labels are the less settled (fewer frames since its hands
-last shared a blob or were re-acquired, :attr:`~kagami.blob_tracker.tracker.Track.settled`).  Two equally
-settled cameras decide nothing (two cameras cannot outvote each other); neither does a pair of
-views where both pairings fit (the hands on one epipolar plane).
+when the other has (a view of the user's back or the side of the head re-acquires hands by the
+side-of-body prior alone, which assumes a facing the user may not have: on the CMU clip held out,
+that view had mirrored its hands and was the more settled one); else the one whose hand labels are
+the less settled (fewer frames since its hands last shared a blob or were re-acquired,
+:attr:`~kagami.blob_tracker.tracker.Track.settled`).  Two equally settled cameras decide nothing
+(two cameras cannot outvote each other); neither does a pair of views where both pairings fit (the
+hands on one epipolar plane).
 """
 from __future__ import annotations
 

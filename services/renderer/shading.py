@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import pathlib
 import shutil
 import tempfile
 
@@ -83,7 +84,7 @@ def lambert_shader_dir() -> str:
         import pyrender
 
         source = os.path.join(os.path.dirname(pyrender.__file__), "shaders")
-        files = {name: open(os.path.join(source, name), "rb").read() for name in sorted(os.listdir(source))}
+        files = {name: pathlib.Path(source, name).read_bytes() for name in sorted(os.listdir(source))}
         files["mesh.frag"] = LAMBERT_FRAG.encode()
         digest = hashlib.sha256(b"".join(n.encode() + b"\0" + data for n, data in files.items())).hexdigest()[:16]
         folder = os.path.join(tempfile.gettempdir(), f"kagami-shaders-{os.getuid()}-{digest}")

@@ -120,10 +120,9 @@ class MotionGate:
     locks a point out for long) and the point starts afresh: no velocity from the last accepted
     position, which may be the wrong one (a velocity from it would reject the next right ones too).
     At 30 fps the defaults allow 8.6 cm off the prediction (a hand taken for the other is 20 cm or
-    more away).  Captured motion sets the acceleration: the CMU
-    clip's hands reach 3.8 m/s and, at 30 fps, 31 m/s² at the 99th percentile and 49 m/s² at most
-    (its right hand is above 20 m/s², the earlier default, in 1 frame in 10); the studio's scripts
-    stay below 1 m/s and 4.3 m/s².
+    more away).  Captured motion sets the acceleration: the CMU clip's hands reach 3.8 m/s and, at
+    30 fps, 31 m/s² at the 99th percentile and 49 m/s² at most (its right hand is above 20 m/s², the
+    earlier default, in 1 frame in 10); the studio's scripts stay below 1 m/s and 4.3 m/s².
 
     Args:
         n_points: P.
