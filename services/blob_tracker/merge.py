@@ -145,17 +145,25 @@ def is_clean(b: dict | None, min_conf: float = 0.0) -> bool:
 FACE_SLIVER = 0.3   # a face report smaller than this share of the face expected (the prior's area)
 
 
-def sees_face(blobs: dict, state, min_conf: float = 0.0) -> bool:
+def sees_face(blobs: dict, state, min_conf: float = 0.0, confirmed_within: int = 30) -> bool:
     """Camera ``state`` (a :class:`~kagami.blob_tracker.core.CameraTracker`) reports its face
-    cleanly (:func:`is_clean`) at no less than ``FACE_SLIVER`` of the face area its face prior
-    expects where the user is: what lets a view guide the others' hand labels.  Less is the edge of
-    a face turning away, or a hand the face track took while the user faced away from this camera
-    (CMU clip held out, 3 cameras: 12-45 px against 169 for 1.5 s, against 85-182 px for the face).
-    The same share as the smallest that confirms two views' faces (:mod:`.face_search`)."""
+    cleanly (:func:`is_clean`), and either another view confirmed its face track in the last
+    ``confirmed_within`` frames (:attr:`~kagami.blob_tracker.core.CameraTracker.face_confirmed`) or
+    the report is no less than ``FACE_SLIVER`` of the face area its face prior expects where the
+    user is: what lets a view guide the others' hand labels.  An unconfirmed face smaller than that
+    is the edge of a face turning away, or a hand the face track took while the user faced away
+    from this camera (CMU clip held out, 3 cameras: 12-45 px against 169 for 1.5 s, unconfirmed for
+    200 frames; the face was 85-182 px).  The same share as the smallest that confirms two views'
+    faces (:mod:`.face_search`)."""
     face = blobs.get("face")
     if not is_clean(face, min_conf):
         return False
-    prior = float(getattr(state.tracker, "prior_area", 0.0) or 0.0) if state is not None else 0.0
+    if state is None:
+        return True
+    confirmed = getattr(state, "face_confirmed", None)
+    if confirmed is not None and state.frames - confirmed <= confirmed_within:
+        return True
+    prior = float(getattr(state.tracker, "prior_area", 0.0) or 0.0)
     return prior <= 0 or float(face.get("area", 0.0)) >= FACE_SLIVER * prior
 
 
