@@ -15,8 +15,8 @@ hands: noise gives millimetres, a blob that is not the other view's hand centime
 better than the straight pairing -- for ``confirm`` ticks in a row, one of the two cameras has its
 hand labels swapped.  Which one: with three cameras or more, the one the other cameras of that tick
 side against (a view that stays swapped is outvoted, instead of swapping the correct views in turn);
-else the one that has no clean, face-sized face report (:func:`~kagami.blob_tracker.merge.sees_face`)
-when the other has (a view of the user's back or the side of the head re-acquires hands by the
+else the one that does not see the face (:meth:`~kagami.blob_tracker.core.CameraTracker.sees_face`)
+when the other does (a view of the user's back or the side of the head re-acquires hands by the
 side-of-body prior alone, which assumes a facing the user may not have: on the CMU clip held out,
 that view had mirrored its hands and was the more settled one); else the one whose hand labels are
 the less settled (fewer frames since its hands last shared a blob or were re-acquired,
@@ -30,7 +30,7 @@ import logging
 
 import numpy as np
 
-from .merge import is_clean, sees_face
+from .merge import is_clean
 
 log = logging.getLogger(__name__)
 
@@ -122,7 +122,8 @@ class HandAgreement:
             return False
         px = np.array([blobs[h]["centroid"] for h in HANDS], float)
         self.latest[name] = (tick, px)
-        self.face_seen[name] = (tick, sees_face(blobs, trackers.get(name)))
+        state = trackers.get(name)
+        self.face_seen[name] = (tick, state is not None and state.sees_face(blobs.get("face")))
         swapped_here = False
         for other, px_other in self._others(tick, trackers, name):
             key = tuple(sorted((name, other)))

@@ -32,10 +32,12 @@ from .options import Options, tracker_defaults
 from .segment import Segmenter
 from .seeding import dominant_skin
 from .skin import SkinModel
+from .merge import is_clean
 from .tracker import LABELS, LabelTracker, face_prior, lateral_fn, side_sign
 from .views import working_size
 
 UNCONFIRMED_FRAMES = 30   # a face track no second view confirmed this long is not trusted (face_search)
+FACE_SLIVER = 0.3         # an unconfirmed face report under this share of the prior's area: not a face
 
 log = logging.getLogger(__name__)
 
@@ -138,6 +140,23 @@ class CameraTracker:
         self.last_seg = seg
         return {"blobs": blobs, "missing": [lab for lab in LABELS if blobs[lab] is None],
                 "candidates": len(seg.candidates), "markers": marks}
+
+    def sees_face(self, face: dict | None, min_conf: float = 0.0) -> bool:
+        """This camera's ``face`` report (its ``blobs["face"]``) shows the face: a clean report
+        (:func:`~kagami.blob_tracker.merge.is_clean`) of a face track another view confirmed in the
+        last ``UNCONFIRMED_FRAMES``, or else no less than ``FACE_SLIVER`` of the face area the face
+        prior expects where the user is.  What lets a view guide the others' hand labels
+        (:mod:`.relink`, :mod:`.agreement`).  An unconfirmed face smaller than that is the edge of a
+        face turning away, or a hand the face track took while the user faced away from this camera
+        (CMU clip held out, 3 cameras: 12-45 px against 169 for 1.5 s, unconfirmed for 200 frames;
+        the face was 85-182 px).  The same share as the smallest that confirms two views' faces
+        (:mod:`.face_search`)."""
+        if not is_clean(face, min_conf):
+            return False
+        if self.face_confirmed is not None and self.frames - self.face_confirmed <= UNCONFIRMED_FRAMES:
+            return True
+        prior = float(self.tracker.prior_area or 0.0)
+        return prior <= 0 or float(face.get("area", 0.0)) >= FACE_SLIVER * prior
 
     def face_search_summary(self, searches: int = 0) -> str:
         """What this camera has tried to find the face (for the no-face report)."""

@@ -142,31 +142,6 @@ def is_clean(b: dict | None, min_conf: float = 0.0) -> bool:
     return b is not None and b.get("source") == "blob" and b.get("confidence", 0.0) >= min_conf
 
 
-FACE_SLIVER = 0.3   # a face report smaller than this share of the face expected (the prior's area)
-
-
-def sees_face(blobs: dict, state, min_conf: float = 0.0, confirmed_within: int = 30) -> bool:
-    """Camera ``state`` (a :class:`~kagami.blob_tracker.core.CameraTracker`) reports its face
-    cleanly (:func:`is_clean`), and either another view confirmed its face track in the last
-    ``confirmed_within`` frames (:attr:`~kagami.blob_tracker.core.CameraTracker.face_confirmed`) or
-    the report is no less than ``FACE_SLIVER`` of the face area its face prior expects where the
-    user is: what lets a view guide the others' hand labels.  An unconfirmed face smaller than that
-    is the edge of a face turning away, or a hand the face track took while the user faced away
-    from this camera (CMU clip held out, 3 cameras: 12-45 px against 169 for 1.5 s, unconfirmed for
-    200 frames; the face was 85-182 px).  The same share as the smallest that confirms two views'
-    faces (:mod:`.face_search`)."""
-    face = blobs.get("face")
-    if not is_clean(face, min_conf):
-        return False
-    if state is None:
-        return True
-    confirmed = getattr(state, "face_confirmed", None)
-    if confirmed is not None and state.frames - confirmed <= confirmed_within:
-        return True
-    prior = float(getattr(state.tracker, "prior_area", 0.0) or 0.0)
-    return prior <= 0 or float(face.get("area", 0.0)) >= FACE_SLIVER * prior
-
-
 def report(c, area, bbox, theta, conf, tid, merged_with, source="blob") -> dict:
     """One label's entry of the ``blobs`` message (docs/contracts.md, schemas/blobs.schema.json)."""
     return {"centroid": [float(c[0]), float(c[1])], "area": float(area),

@@ -9,8 +9,8 @@ all; the triangulator can only drop both.
 
 A view that does see the face has labels the side-of-body prior and the face can check, and its
 clean hand reports are rays the hand lies on.  :class:`HandRelink` uses them, on one tick only (a
-hand moves 10 cm a tick at 3 m/s): for a camera that does not see the face (no clean, face-sized
-face report: :func:`~kagami.blob_tracker.merge.sees_face`) and each hand that a
+hand moves 10 cm a tick at 3 m/s): for a camera that does not see the face (no clean face report of a
+confirmed or face-sized face: :meth:`~kagami.blob_tracker.core.CameraTracker.sees_face`) and each hand that a
 face-seeing camera reports cleanly (``source: "blob"``, confidence >= ``min_conf``) on the same
 tick, it measures the gap (metres) between that ray and the ray of each of this camera's candidate
 blobs that neither the face nor the head holds, and when
@@ -47,7 +47,7 @@ import logging
 import numpy as np
 
 from .agreement import HANDS, ray_gap, ray_meet, ray_midpoint
-from .merge import is_clean, report, sees_face
+from .merge import is_clean, report
 from .tracker import LABELS
 
 log = logging.getLogger(__name__)
@@ -77,9 +77,9 @@ class HandRelink:
         self.confirm, self.head_m, self.reach_m = int(confirm), float(head_m), float(reach_m)
         self.min_conf, self.confidence = float(min_conf), float(confidence)
         self.guides: dict[str, tuple[int, dict]] = {}    # face-seeing camera -> (tick, label -> (2,) px)
-        self.faceless: dict[str, tuple[int, dict]] = {}  # other camera -> (tick, hand -> (2,) px or None)
+        self.faceless: dict[str, tuple[int, dict, set]] = {}  # other camera -> (tick, hand -> (2,) px or
+        #                                                   None, the hands it reports cleanly)
         self._votes: dict[tuple[str, str], tuple[int, int, int]] = {}  # (camera, hand) -> (cand, n, tick)
-        self.clean_hands: dict[str, tuple[int, set]] = {}  # faceless camera -> (tick, hands reported cleanly)
         self.moves = 0
 
     def after_step(self, name: str, tick: int, blobs: dict, states: dict) -> int:
@@ -87,34 +87,33 @@ class HandRelink:
         faceless cameras already done with this tick (their tracks corrected for their next frame);
         else it is corrected from the face-seeing cameras done with this tick (its tracks and
         ``blobs``, in place).  Returns the hand tracks moved."""
-        if sees_face(blobs, states.get(name), self.min_conf):
+        state = states.get(name)
+        if state is not None and state.sees_face(blobs.get("face"), self.min_conf):
             self.faceless.pop(name, None)
             self.guides[name] = (tick, {lab: np.asarray(blobs[lab]["centroid"], float) for lab in LABELS
                                         if is_clean(blobs.get(lab), self.min_conf)})
             return sum(self._correct(other, tick, own, None, states)
-                       for other, (t, own) in list(self.faceless.items()) if t == tick)
+                       for other, (t, own, _) in list(self.faceless.items()) if t == tick)
         self.guides.pop(name, None)
         own = {h: None if blobs.get(h) is None else np.asarray(blobs[h]["centroid"], float) for h in HANDS}
-        self.faceless[name] = (tick, own)
-        self.clean_hands[name] = (tick, {h for h in HANDS if is_clean(blobs.get(h), self.min_conf)})
+        mine = {h for h in HANDS if is_clean(blobs.get(h), self.min_conf)}
+        self.faceless[name] = (tick, own, mine)
         moved = self._correct(name, tick, own, blobs, states)
         if not moved and not any(t == tick for t, _ in self.guides.values()):
-            moved = self._mutual(name, tick, own, blobs, states)
+            moved = self._mutual(name, tick, own, mine, blobs, states)
         return moved
 
-    def _mutual(self, name: str, tick: int, own: dict, blobs: dict, states: dict) -> int:
+    def _mutual(self, name: str, tick: int, own: dict, mine: set, blobs: dict, states: dict) -> int:
         """No view sees the face on this tick: for each hand that this camera and another faceless
         one both report cleanly but whose rays do not meet (> ``far_m``), the view whose report
         nothing in the other view meets, while exactly one free candidate of it meets the other's
         report (:meth:`_lonely`), has its track moved there (``confirm`` ticks in a row): this
         camera at once, the other from its next frame."""
         moved = 0
-        mine = self.clean_hands[name][1]
-        for other, (t, other_own) in list(self.faceless.items()):
+        for other, (t, other_own, theirs) in list(self.faceless.items()):
             if other == name or t != tick or other not in states or name not in states \
                     or states[other].last_seg is None or states[name].last_seg is None:
                 continue                        # (both views' blobs are needed to tell which is wrong)
-            theirs = self.clean_hands.get(other, (-1, set()))[1]
             for hand in HANDS:
                 if hand not in mine or hand not in theirs:
                     continue
@@ -151,13 +150,18 @@ class HandRelink:
             return None
         px = np.array([seg.candidates[k].centroid for k in cands], float)
         gaps = ray_gap(state.camera, px, other_state.camera, np.repeat(other_px[None], len(cands), axis=0))
+        i = self._unique(gaps)
+        return None if i is None or held[t] == cands[i] else cands[i]
+
+    def _unique(self, gaps: np.ndarray) -> int | None:
+        """The index of the one gap (m) within ``near_m`` with the next best ``unique`` x and
+        ``margin_m`` farther, else None."""
         order = np.argsort(gaps)
         best = float(gaps[order[0]])
         nxt = float(gaps[order[1]]) if len(order) > 1 else np.inf
         if not best <= self.near_m or nxt < max(self.unique * best, best + self.margin_m):
             return None
-        k = cands[int(order[0])]
-        return None if held[t] == k else k
+        return int(order[0])
 
     def _correct(self, name: str, tick: int, own: dict, blobs: dict | None, states: dict) -> int:
         """Correct camera ``name``'s hand tracks from this tick's guides (and ``blobs`` if given)."""
@@ -238,15 +242,13 @@ class HandRelink:
             guide_cam = states[other].camera
             gaps, mids = ray_meet(cam, px, guide_cam, np.repeat(clean[hand][None], len(cands), axis=0))
             gaps[np.linalg.norm(mids - face, axis=1) > self.reach_m] = np.inf
-            order = np.argsort(gaps)
-            best = float(gaps[order[0]])
-            nxt = float(gaps[order[1]]) if len(order) > 1 else np.inf
-            if not best <= self.near_m or nxt < max(self.unique * best, best + self.margin_m):
+            i = self._unique(gaps)
+            if i is None:
                 continue
             if own is not None and not on_head and \
                     ray_gap(cam, own[None], guide_cam, clean[hand][None])[0] <= self.far_m:
                 return None                     # this view's report fits a face-seeing view
-            k = cands[int(order[0])]
+            k = cands[i]
             if chosen is not None and chosen != k:
                 return None                     # the guides disagree
             chosen = k
