@@ -5,7 +5,11 @@ triangulator, both latest-wins.  They are treated alike (the same ``points``; ``
 carries finger ``postures``), but targets override: while a ``targets`` message arrived within
 ``targets_timeout_s`` (capture time), ``effectors`` are skipped (counted ``effectors_superseded``),
 so each capture tick gives one skeleton.  Each message is relaxed (warm-started from the previous
-frame), fitted, and published on ``skeleton`` with the input as parent (same seq and stamp).
+frame), fitted, and published on ``skeleton`` with the input as parent (same seq and stamp).  The
+same tick again (same family, seq and stamp: the source re-sending its first tick until the last
+stages report it) is answered with the skeleton already made, not relaxed again (counted
+``inputs_resent``): how many copies come depends on how fast the stages start, and relaxing each
+would make every later warm-started frame depend on it.
 
 A malformed message is counted in ``malformed`` and skipped; an unknown posture name is counted
 (``bad_postures``) and the hand keeps its previous posture.  Gauges: ``iterations``,
@@ -45,7 +49,12 @@ def run(node, ctx) -> None:
     core = build(ctx.options)
     timeout_ns = int(ctx.options.targets_timeout_s * 1e9)
     last_targets_ns = None
+    answered: tuple | None = None          # (family, seq, stamp_ns, skeleton body) of the last answer
     for msg in node.messages():
+        if answered is not None and answered[:3] == (msg.family, msg.seq, msg.stamp_ns):
+            node.count("inputs_resent")
+            node.publish("skeleton", "skeleton", answered[3], parent=msg)
+            continue
         if msg.family != "targets" and last_targets_ns is not None \
                 and 0 <= msg.stamp_ns - last_targets_ns <= timeout_ns:
             node.count("effectors_superseded")
@@ -61,6 +70,7 @@ def run(node, ctx) -> None:
             node.count("bad_postures")
             log.warning("%s seq %d: %s", msg.topic, msg.seq, problem)
         node.publish("skeleton", "skeleton", body, parent=msg)
+        answered = (msg.family, msg.seq, msg.stamp_ns, body)
         node.gauge("iterations", body["iterations"])
         node.gauge("residual_mm", round(body["residual_m"] * 1000.0, 4))
         node.gauge("height_m", round(body["height_m"], 3))

@@ -51,6 +51,19 @@ def test_effectors_become_valid_skeletons():
     np.testing.assert_allclose(out[-1].body["joints"]["left_hand"], [0.25, -0.39, 0.85], atol=1e-9)
 
 
+def test_the_first_tick_re_sent_is_answered_not_relaxed_again():
+    # the source re-sends its first tick until the last stages report it: however many copies come,
+    # the run's skeletons are the same (a replay of a recording gives back the recorded skeleton)
+    moving = [effectors(i, left=(0.25 + 0.03 * i, -0.35 - 0.02 * i, 0.85 + 0.04 * i)) for i in range(6)]
+    once = run(moving).on("skeleton")
+    node = run(moving[:1] * 3 + moving[1:])
+    again = node.on("skeleton")
+    assert [m.seq for m in again] == [0, 0, 0, 1, 2, 3, 4, 5]
+    assert node.status.counters["inputs_resent"] == 2
+    for a, b in zip(once, again[2:]):
+        assert a.body["joints"] == b.body["joints"], f"seq {a.seq}"
+
+
 def wire(msg):
     return decode([bytes(memoryview(f)) for f in encode(msg)]).wire
 

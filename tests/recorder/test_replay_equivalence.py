@@ -46,8 +46,9 @@ def _wait_beating(pipeline, services: list[str], timeout: float = 60) -> None:
         watch.close()
 
 
-def _replay_into(kagami, pipeline, recording, out, services: str, topics: str) -> None:
-    """Run ``services`` recording into ``out`` while ``recording``'s ``topics`` are replayed (rate max)."""
+def _replay_into(kagami, pipeline, recording, out, services: str, topics: str) -> str:
+    """Run ``services`` recording into ``out`` while ``recording``'s ``topics`` are replayed (rate max);
+    the replay's and the pipeline's output (to show when the result differs)."""
     up = kagami("up", "--pipeline", str(pipeline), "--only", services, "--record", str(out), "--no-table",
                 "--duration", "240", *NO_TIME_CAP)
     _wait_beating(pipeline, services.split(","))
@@ -55,9 +56,10 @@ def _replay_into(kagami, pipeline, recording, out, services: str, topics: str) -
                             "--pipeline", str(pipeline), "--wait", "2", timeout=180)
     assert code == 0, text
     up.proc.send_signal(signal.SIGINT)
-    code, text = up.wait(30)
-    assert code == 0, text[-3000:]
+    code, up_text = up.wait(30)
+    assert code == 0, up_text[-3000:]
     assert Recording(out).complete  # SIGINT: the recorder finished its file (summary, index)
+    return f"--- kagami replay:\n{text[-2000:]}\n--- kagami up:\n{up_text[-4000:]}"
 
 
 def _joints(body: dict) -> np.ndarray:
@@ -76,11 +78,13 @@ def test_replayed_frames_give_the_recorded_skeleton(kagami, pipeline, tmp_path):
     assert len(recorded) == TICKS  # rate max: lossless, one skeleton a tick
 
     # the stages again, on the recorded frames (and truth) replayed in place of capture
-    _replay_into(kagami, pipeline, first, again, STAGES, "frames,truth")
+    said = _replay_into(kagami, pipeline, first, again, STAGES, "frames,truth")
     replayed = _by_seq(again, "skeleton")
-    assert sorted(replayed) == sorted(recorded)
-    worst = max(np.abs(_joints(replayed[s]) - _joints(recorded[s])).max() for s in recorded)
-    assert worst < 1e-6, f"skeleton differs by {worst:.3g} m"
+    assert sorted(replayed) == sorted(recorded), f"seqs missing {sorted(set(recorded) - set(replayed))}\n{said}"
+    off = {s: float(np.abs(_joints(replayed[s]) - _joints(recorded[s])).max()) for s in recorded}
+    worst = max(off.values())
+    assert worst < 1e-6, (f"skeleton differs by {worst:.3g} m (from seq {min(s for s in off if off[s] >= 1e-6)}, "
+                          f"worst at {max(off, key=off.get)})\n{said}")
     effectors = _by_seq(again, "effectors")
     assert sorted(effectors) == sorted(_by_seq(first, "effectors"))
 
