@@ -1,11 +1,12 @@
 """``--source mcap:FILE``: the frames of a recording (``kagami record``) in place of the cameras.
 
-Ticks are the recorded ``frames/<camera>`` messages grouped by seq (in the order they were
-recorded), with the recorded ``truth`` of that seq when there is one; a tick's ``index`` is the
-recorded seq, so the replayed pipeline numbers its messages as the recorded run did.  The rig is
-the one stored in the recording (``kagami.cameras`` metadata) unless ``cameras`` is given.  ``fps``
-is the recorded rate (median interval of the ticks).  Finite: it ends after the last tick unless
-``loop``, which restarts it (seqs then continue past the last one, so they keep increasing).
+Ticks are the recorded ``frames/<camera>`` messages grouped by seq
+(:meth:`~kagami.recorder.reader.Recording.ticks`), with the recorded ``truth`` of that seq when
+there is one; a tick's ``index`` is the recorded seq, so the replayed pipeline numbers its
+messages as the recorded run did.  The rig is the one stored in the recording (``kagami.cameras``
+metadata) unless ``cameras`` is given.  ``fps`` is the recorded rate (median interval of the
+ticks).  Finite: it ends after the last tick unless ``loop``, which restarts it (seqs then
+continue past the last one, so they keep increasing).
 """
 from __future__ import annotations
 
@@ -84,20 +85,16 @@ class McapSource(FrameSource):
 
     def _ticks(self):
         topics = self.topics + (["truth"] if self.truth else [])
-        seq, stamp, images, truth, frame_index = None, 0, {}, None, 0
-        for rec in self.recording.records(topics):
-            msg = rec.message()
-            if seq is not None and msg.seq != seq and images:
-                yield Tick(seq, frame_index, stamp, images, truth)
-                images, truth = {}, None
-            seq, stamp = msg.seq, msg.stamp_ns
-            if msg.family == "truth":
-                truth = msg.body
-            else:
-                images[msg.body["camera"]] = np.asarray(msg.body["image"])
-                frame_index = int(msg.body.get("frame_index", msg.seq))
-        if images:
-            yield Tick(seq, frame_index, stamp, images, truth)
+        for records in self.recording.ticks(topics):
+            images, truth, frame_index, stamp = {}, None, records[0].sequence, 0
+            for msg in (rec.message() for rec in records):
+                if msg.family == "truth":
+                    truth = msg.body
+                else:
+                    images[msg.body["camera"]] = np.asarray(msg.body["image"])
+                    frame_index, stamp = int(msg.body.get("frame_index", msg.seq)), msg.stamp_ns
+            if images:
+                yield Tick(records[0].sequence, frame_index, stamp, images, truth)
 
     def read(self) -> Tick | None:
         while True:

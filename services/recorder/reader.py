@@ -11,6 +11,7 @@ import dataclasses
 import logging
 import os
 import struct
+from collections import deque
 from pathlib import Path
 from typing import Iterable, Iterator
 
@@ -26,6 +27,7 @@ log = logging.getLogger(__name__)
 
 MAGIC = b"\x89MCAP0\r\n"
 _CUT = (McapError, EOFError, struct.error, ValueError, KeyError)  # what a cut-short file raises
+TICK_LOOKAHEAD = 48      # records read ahead to gather a tick's records (Recording.ticks)
 
 
 @dataclasses.dataclass
@@ -158,6 +160,11 @@ class Recording:
                 yield Record(channel.topic, channel.metadata.get("kagami.schema", schema.name if schema else ""),
                              msg.log_time, msg.publish_time, msg.sequence, msg.data)
 
+    def ticks(self, topics: Iterable[str] | None = None) -> Iterator[list[Record]]:
+        """The records of ``topics`` tick by tick: each list holds one seq's records (log-time
+        order), the lists in the order the source published them (:func:`gather_ticks`)."""
+        return gather_ticks(self.records(topics))
+
     def _scan_topics(self) -> list[str]:
         return sorted({r.topic for r in self.records()})
 
@@ -210,3 +217,38 @@ def recover(path: str | Path, out: str | Path | None = None) -> tuple[Path, int]
         w.finish()
     os.replace(tmp, target)
     return target, n
+
+
+def gather_ticks(records: Iterable[Record], lookahead: int = TICK_LOOKAHEAD) -> Iterator[list[Record]]:
+    """Records (in log-time order) regrouped tick by tick, each tick whole.
+
+    A recording's log-time order is the order the recorder received messages, over one connection
+    per publisher, and ZeroMQ interleaves connections: a small message of tick k+1 (``truth``) can
+    be logged between two big frames of tick k.  Read ``lookahead`` records ahead, the next tick is
+    the lowest seq ahead, with all its records, up to a seq not above the last tick gathered: a
+    source that counted from 0 again (or a late copy of a tick), gathered in its turn.
+    """
+    ahead: deque[Record] = deque()
+    it = iter(records)
+    more, last = True, None
+    while True:
+        while more and len(ahead) < lookahead:
+            rec = next(it, None)
+            if rec is None:
+                more = False
+            else:
+                ahead.append(rec)
+        if not ahead:
+            return
+        first = ahead[0].sequence
+        base = last if last is not None and first > last else None   # None: a run starts at the head
+        seq, until = first, len(ahead)
+        for i, rec in enumerate(ahead):
+            if i and base is not None and rec.sequence <= base:
+                until = i
+                break
+            seq = min(seq, rec.sequence)
+        taken = [i < until and rec.sequence == seq for i, rec in enumerate(ahead)]
+        yield [rec for rec, take in zip(ahead, taken) if take]
+        ahead = deque(rec for rec, take in zip(ahead, taken) if not take)
+        last = seq

@@ -23,7 +23,7 @@ from kagami.runtime.errors import ConfigError
 from kagami.runtime.pacing import FlowSettings, TickGate
 from kagami.runtime.recording import StatusWatch
 
-from .reader import Record, Recording
+from .reader import Recording
 
 log = logging.getLogger(__name__)
 
@@ -99,18 +99,6 @@ def plan(graph: Graph, recording: Recording, topics: list[str] | None, cameras: 
     return Plan(wanted, outputs, status, replaced, sinks)
 
 
-def _groups(records: Iterable[Record]):
-    """Consecutive records of one seq, in log-time order."""
-    group: list[Record] = []
-    for rec in records:
-        if group and rec.sequence != group[0].sequence:
-            yield group
-            group = []
-        group.append(rec)
-    if group:
-        yield group
-
-
 def play(node, recording: Recording, the_plan: Plan, rate: float | str, loop: bool = False,
          progress=None) -> dict[str, int]:
     """Publish the recording's messages (see the module doc).  Returns topic -> messages sent."""
@@ -123,7 +111,7 @@ def play(node, recording: Recording, the_plan: Plan, rate: float | str, loop: bo
     first = True
     while node.running:
         t0_wall = t0_log = None
-        for group in _groups(recording.records(the_plan.topics)):
+        for group in recording.ticks(the_plan.topics):
             seq = group[0].sequence
             if rate != "max":
                 t0_log = group[0].log_time_ns if t0_log is None else t0_log
