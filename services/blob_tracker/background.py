@@ -13,6 +13,9 @@ import cv2
 import numpy as np
 
 
+YOUNG_FRAMES = 3     # a model this old already tells what moved since the first frames (``young``)
+
+
 class BackgroundModel:
     """Running-mean background of one camera.
 
@@ -41,8 +44,15 @@ class BackgroundModel:
         """True once the model is old enough for its foreground to be trusted."""
         return self.mean is not None and self.frames > self.warmup
 
-    def foreground(self, bgr: np.ndarray) -> np.ndarray:
-        """(H, W) uint8 0/255 foreground mask of an (H, W, 3) uint8 image (all 255 until ready).
+    @property
+    def young_ready(self) -> bool:
+        """True once the model is old enough (``YOUNG_FRAMES``) to say what moved since its first
+        frames: not to call a still hand static, but to tell a live user from furniture."""
+        return self.mean is not None and (self.ready or self.frames >= YOUNG_FRAMES)
+
+    def foreground(self, bgr: np.ndarray, young: bool = False) -> np.ndarray:
+        """(H, W) uint8 0/255 foreground mask of an (H, W, 3) uint8 image (all 255 until ready;
+        with ``young``, until :attr:`young_ready`).
 
         A new image size restarts the model.
         """
@@ -50,7 +60,7 @@ class BackgroundModel:
             self.mean = bgr.astype(np.float32)
             self.frames = 0
             self._cache = None
-        if not self.ready:
+        if not (self.young_ready if young else self.ready):
             return np.full(bgr.shape[:2], 255, np.uint8)
         mean8 = self._mean8() if self._gain_ok(bgr) else self._gained(bgr)
         diff = cv2.absdiff(bgr, mean8)

@@ -17,15 +17,17 @@ point becomes the face prior of every camera still looking (its projection and e
 skin model there, and the side-of-body test is re-centred on it (a user sitting or standing off the
 origin keeps left and right).
 
-The same check confirms a face before a camera learns its final skin model from it: the face tracks
-of two views must meet at a head-sized point and move (some of their pixels off the background,
-``MIN_MOVING``) (:attr:`CameraTracker.face_confirmed`), so skin-like furniture where the calibration
-expects a face is never learned as the user's skin; a camera whose face track stays unconfirmed for
-``UNCONFIRMED_FRAMES`` keeps searching, before and after its skin model is learned (a user who
-turned away: the face track may have moved to a hand, and a face found elsewhere replaces it).
-Searches wait for the background model (its first frames), since motion is what tells a user from
-furniture of skin colour.  A face found by the search is head-sized (from half a frontal face); two
-views' face tracks, or a blob cut by the image border, count from 0.3 of one.
+The same check, on a settled background (the model ready), confirms a face before a camera learns
+its final skin model from it: the face tracks of two views must meet at a head-sized point and
+move (some of their pixels off the background, ``MIN_MOVING``) (:attr:`CameraTracker.face_confirmed`),
+so skin-like furniture where the calibration expects a face is never learned as the user's skin; a
+camera whose face track stays unconfirmed for ``UNCONFIRMED_FRAMES`` keeps searching, before and
+after its skin model is learned (a user who turned away: the face track may have moved to a hand,
+and a face found elsewhere replaces it).
+Searches wait for the background model's first ``YOUNG_FRAMES`` (motion is what tells a user from
+furniture of skin colour); until the model is ready, what moved is judged against the young one.
+A face found by the search is head-sized (from half a frontal face); two views' face tracks, or a
+blob cut by the image border, count from 0.3 of one.
 """
 from __future__ import annotations
 
@@ -57,13 +59,13 @@ def skin_blobs(tracker, max_blobs: int = 8) -> list[tuple[np.ndarray, float, flo
     if seg is None:
         return []
     if tracker.seeding == "final":
-        return [(c.centroid, float(c.area), float(c.moving), bool(c.border)) for c in seg.candidates]
+        return [(c.centroid, float(c.area), _moving(tracker, k), bool(c.border)) for k, c in enumerate(seg.candidates)]
     small = seg.small
     ycc = cv2.cvtColor(small, cv2.COLOR_BGR2YCrCb)
     mask = permissive_mask(ycc)
     mask[ycc[..., 0] < DARK] = 0
     masks = [cv2.morphologyEx(mask, cv2.MORPH_OPEN, _K3)]
-    fg = tracker.background.foreground(small) if tracker.background.ready else None
+    fg = tracker.background.foreground(small, young=True) if tracker.background.young_ready else None
     if fg is not None:
         masks.append(cv2.morphologyEx(cv2.bitwise_and(mask, fg), cv2.MORPH_OPEN, _K3))
     unit = 1.0 / seg.scale
@@ -86,6 +88,28 @@ def skin_blobs(tracker, max_blobs: int = 8) -> list[tuple[np.ndarray, float, flo
             cut = x == 0 or y == 0 or x + w == m.shape[1] or y + h == m.shape[0]
             out.append((cents[k] * unit + shift, area, moving, cut))
     return out
+
+
+def _moving(tracker, k: int) -> float:
+    """Share (0..1) of candidate ``k``'s pixels that moved: the segmentation's figure once the
+    background is ready; before, against the young model (the segmentation then calls all moving)."""
+    seg = tracker.last_seg
+    cand = seg.candidates[k]
+    if tracker.background.ready:
+        return float(cand.moving)
+    comp = cv2.compare(seg.labels, int(cand.index), cv2.CMP_EQ)
+    fg = tracker.background.foreground(seg.small, young=True)
+    return cv2.countNonZero(cv2.bitwise_and(fg, comp)) / max(1.0, float(cv2.countNonZero(comp)))
+
+
+def _looking(tracker, cameras: int) -> bool:
+    """The camera takes a face the search finds: it has no face track, or (``cameras`` >= 2) one no
+    second view confirmed lately.  Not the latter while its background is young: confirmation
+    waits for a settled one, and a face track at the face prior then is the seated user's, which a
+    search on early motion (a hand raised to head height) must not move."""
+    if tracker.tracker.tracks[0].lost(tracker.tracker.lost_after):
+        return True
+    return cameras >= 2 and tracker.background.ready and unconfirmed(tracker)
 
 
 def unconfirmed(tracker) -> bool:
@@ -134,25 +158,25 @@ class FaceSearch:
         and handed to the cameras that lack a face."""
         tr = trackers[name]
         tr.require_confirm = len(trackers) >= 2
-        if not tr.background.ready:      # motion tells a user from skin-like furniture: wait for it
+        if not tr.background.young_ready:   # motion tells a user from skin-like furniture: wait for it
             return None
         face = tr.tracker.tracks[0]
         has_face = not face.lost(tr.tracker.lost_after) and face.pos is not None
-        unsure = len(trackers) >= 2 and unconfirmed(tr)
+        unsure = _looking(tr, len(trackers))
         search_tick = tick % self.every == 0
         blobs = []                  # (centroid, area px, moving, is the face track, cut by the border)
         if has_face:
             k = tr.tracker.assigned[0]
-            moving = float(tr.last_seg.candidates[k].moving) if k >= 0 else 0.0
+            moving = _moving(tr, k) if k >= 0 else 0.0
             blobs.append((face.pos.copy(), float(face.area), moving, True, bool(face.border)))
         if (not has_face or unsure) and search_tick:
             blobs += [(c, a, m, False, cut) for c, a, m, cut in skin_blobs(tr)]
         if not blobs:
             return None
         self.latest[name] = (tick, blobs)
-        self._confirm(name, tick, trackers)
-        looking = [n for n, t in trackers.items() if t.tracker.tracks[0].lost(t.tracker.lost_after)
-                   or (len(trackers) >= 2 and unconfirmed(t))]
+        if tr.background.ready:          # a face learned from is confirmed on a settled background
+            self._confirm(name, tick, trackers)
+        looking = [n for n, t in trackers.items() if _looking(t, len(trackers))]
         if not looking or not search_tick:
             return None
         best = self._best(tick, trackers)

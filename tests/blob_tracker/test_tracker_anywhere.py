@@ -55,4 +55,6 @@ def test_a_performer_entering_2_s_after_the_start_is_tracked():
     for lab in ("face", "left_hand", "right_hand"):
         assert st.label_acc(lab) >= 0.99, lab
         assert st.rms_cm(lab) < 1.5, lab
-    assert st.share("face") >= 0.75       # the 1 s slide-in itself counts (measured 0.77)
+    # the 1 s slide-in itself counts: measured 0.91 (0.77 while the whole-image search waited for
+    # a settled background, 11 frames, and the cameras' face tracks for its confirmation)
+    assert st.share("face") >= 0.85

@@ -239,3 +239,23 @@ def test_a_slow_change_of_light_keeps_every_label():
                 errs[lab].append(np.hypot(rep["centroid"][0] - truth[lab][0], rep["centroid"][1] - truth[lab][1]))
     assert all(np.median(e) < 1.0 and max(e) < 4.0 for e in errs.values()), {k: max(v) for k, v in errs.items()}
     assert ct.skin.n_updates >= 4                      # the model was refreshed on the way
+
+
+def test_a_young_background_already_tells_what_moved_from_what_stood_still():
+    """The face search may run from the third frame: what moved since the first frames shows, a
+    still thing does not; the segmentation's gate still waits for a ready model."""
+    skin = (120, 150, 200)
+    bg = BackgroundModel()
+    still = np.full((40, 60, 3), 90, np.uint8)
+    still[10:20, 40:50] = skin                     # skin-coloured furniture, never moving
+    for i in range(4):
+        frame = still.copy()
+        frame[10 + 2 * i:20 + 2 * i, 5:15] = skin   # a face swaying down
+        if i < 3:
+            assert not bg.young_ready and bg.foreground(frame, young=True).min() == 255
+            bg.update(frame)
+    moved = bg.foreground(frame, young=True)
+    assert bg.young_ready and not bg.ready
+    assert moved[10:20, 40:50].max() == 0, "the still furniture is not called moving"
+    assert moved[20:26, 5:15].min() == 255, "where the face moved to is"
+    assert bg.foreground(frame).min() == 255, "the segmentation's gate still waits for a ready model"

@@ -31,13 +31,17 @@ def test_the_desk_rig_keeps_half_resolution_and_the_room_rig_works_at_full():
 def test_captured_motion_in_the_room_rig_has_its_hands_found():
     """3 s of the CMU playground clip (arms in every direction, the performer turned away: no face
     to learn the skin from) in the room rig's first two cameras: with the desk rig's sizes no hand
-    was reported (0 %); measured 49 % and 39 % now, never mislabelled."""
+    was reported (0 %); measured 58 % and 74 % now, never mislabelled.  The face, off the face
+    prior, is found by the whole-image search on the young background's motion: reported 4 frames
+    after it is visible (17 while the search waited for a settled background; face 6 % -> 72 %)."""
     studio = pytest.importorskip("kagami.studio.studio")
     from kagami.blob_tracker.evaluate3d import run_chain
     from kagami.studio.captured import Placement
     rig = CameraRig(_rig("room3").cameras[:2], "room3 (first 2)")
     st = studio.Studio(rig, "tea", motion=CMU, place=Placement.parse("0,0.8"))
     res = run_chain(st, rig)
+    assert res.face_delay is not None and res.face_delay <= 6, res.face_delay
+    assert res.share("face") >= 0.6 and res.label_acc("face") >= 0.99
     for lab in ("left_hand", "right_hand"):
         assert res.visible2[lab] > 30, lab
         assert res.share(lab) >= 0.3, (lab, res.share(lab))
