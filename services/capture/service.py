@@ -2,9 +2,7 @@
 
 When each tick goes out is the runtime's :class:`~kagami.runtime.pacing.TickGate` (live cameras
 pace themselves; other sources follow ``rate`` ticks/s, or with ``rate: max`` the last stages'
-progress, without dropping; the first tick is re-sent until the sinks have it).  A paced source is
-read when its tick is due, as a camera delivers its frame then, so its decoding (a video) or
-drawing (the studio) does not run beside the stages still working on the tick before.  A finite source
+progress, without dropping; the first tick is re-sent until the sinks have it).  A finite source
 (a video folder, the studio without ``loop``) ends after its last tick; the shell then waits (up to
 ``end_wait_s``) for it to reach the sinks and returns: the launcher's "pipeline finished".
 """
@@ -56,20 +54,15 @@ def run(node, ctx, **factories) -> None:
              ", ".join(source.rig.names), gate.describe())
     seen = {name: node.count(name, 0) or 0 for name in SOURCE_COUNTERS}  # shown in status from the start
     meter, last_seq, published = RateMeter(), -1, 0
-    # a paced source is read at its tick's time, as a camera delivers a frame then: read ahead, its
-    # decoding or drawing would run beside the stages still working on the tick before
-    read_on_time = gate.paced
     try:
         while node.running and (opts.max_frames is None or published < opts.max_frames):
-            if read_on_time and not gate.wait_turn(published):
-                break
             tick = source.read()
             _forward_stats(node, source.stats(), seen)
             if tick is None:
                 break
             if not tick.images:
                 continue
-            if not read_on_time and not gate.wait_turn(tick.index):
+            if not gate.wait_turn(tick.index):
                 break
             stamp = tick.stamp_ns if source.live or source.keeps_stamps else time.time_ns()
             publish_tick(node, tick, stamp)
