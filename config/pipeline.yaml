@@ -56,8 +56,8 @@ services:
     host: 127.0.0.1
     status_port: 5692
     inputs:
-      blobs: {policy: queue}
-      markers: {policy: queue}
+      blobs: {policy: latest}           # a lagging join drops whole old views, not seconds of backlog
+      markers: {policy: latest}
     outputs:
       effectors: {port: 5620}
 
@@ -101,7 +101,7 @@ services:
     inputs:
       view: {policy: latest}
       frames: {policy: latest}
-      blobs: {policy: latest}
+      blobs: {policy: latest}           # a lagging join drops whole old views, not seconds of backlog
       markers: {policy: latest}
       scene: {policy: latest}
       events: {policy: queue}

@@ -1,6 +1,8 @@
 """The triangulator service shell: join ``blobs/<cam>`` and ``markers/<cam>``, publish ``effectors``.
 
-Inputs (wired by config/pipeline.yaml): ``blobs/<camera>`` and ``markers/<camera>`` of every camera.
+Inputs (wired by config/pipeline.yaml): ``blobs/<camera>`` and ``markers/<camera>`` of every camera,
+latest-wins: a triangulator that lags keeps each camera's newest view and drops the older ones
+(counted), where a queue fell seconds behind (4 cameras x 30 fps on 2 cores: p50 5.2 s; 0.19 s).
 Views are joined per capture tick (:mod:`kagami.runtime.join`); each group becomes one
 ``effectors`` message (:mod:`kagami.triangulator.core`) whose parent is the group's last view (so
 it carries the group's seq and the capture's stamp_ns).  The loop waits at most ``poll_ms`` for a
