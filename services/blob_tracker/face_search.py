@@ -58,14 +58,15 @@ def skin_blobs(tracker, max_blobs: int = 8) -> list[tuple[np.ndarray, float, flo
     seg = tracker.last_seg
     if seg is None:
         return []
+    fg = tracker.background.foreground(seg.small, young=True) if tracker.background.young_ready else None
     if tracker.seeding == "final":
-        return [(c.centroid, float(c.area), _moving(tracker, k), bool(c.border)) for k, c in enumerate(seg.candidates)]
+        return [(c.centroid, float(c.area), _moving(tracker, k, fg), bool(c.border))
+                for k, c in enumerate(seg.candidates)]
     small = seg.small
     ycc = cv2.cvtColor(small, cv2.COLOR_BGR2YCrCb)
     mask = permissive_mask(ycc)
     mask[ycc[..., 0] < DARK] = 0
     masks = [cv2.morphologyEx(mask, cv2.MORPH_OPEN, _K3)]
-    fg = tracker.background.foreground(small, young=True) if tracker.background.young_ready else None
     if fg is not None:
         masks.append(cv2.morphologyEx(cv2.bitwise_and(mask, fg), cv2.MORPH_OPEN, _K3))
     unit = 1.0 / seg.scale
@@ -90,15 +91,17 @@ def skin_blobs(tracker, max_blobs: int = 8) -> list[tuple[np.ndarray, float, flo
     return out
 
 
-def _moving(tracker, k: int) -> float:
+def _moving(tracker, k: int, fg: np.ndarray | None = None) -> float:
     """Share (0..1) of candidate ``k``'s pixels that moved: the segmentation's figure once the
-    background is ready; before, against the young model (the segmentation then calls all moving)."""
+    background is ready; before, against the young model (the segmentation then calls all moving),
+    whose foreground ``fg`` of the last frame a caller looking at several candidates passes once."""
     seg = tracker.last_seg
     cand = seg.candidates[k]
     if tracker.background.ready:
         return float(cand.moving)
     comp = cv2.compare(seg.labels, int(cand.index), cv2.CMP_EQ)
-    fg = tracker.background.foreground(seg.small, young=True)
+    if fg is None:
+        fg = tracker.background.foreground(seg.small, young=True)
     return cv2.countNonZero(cv2.bitwise_and(fg, comp)) / max(1.0, float(cv2.countNonZero(comp)))
 
 
