@@ -85,12 +85,15 @@ class EffectorsCore:
         agree_labels: a view whose labels are permuted relative to the others is corrected first
             (with three views or more by the majority, and a view without a face by the views with
             one: :mod:`kagami.triangulator.labels`; ``relabelled_views``).
+        guess_max_px: a hidden hand's prediction (a report under ``min_blob_confidence``) fills a
+            point the measured blobs leave missing, when it meets a measured ray within this many
+            pixels (``points_from_guesses``); 0: never.
     """
 
     def __init__(self, rig: CameraRig, max_reprojection_px: float = 3.0,
                  panel: PanelModel | None = None, panel_method: str = "triangulate",
                  smoothing: Mapping | None = None, motion_gate: Mapping | None = None,
-                 min_blob_confidence: float = 0.2, agree_labels: bool = True):
+                 min_blob_confidence: float = 0.2, agree_labels: bool = True, guess_max_px: float = 1.0):
         self.rig = rig
         self.names = rig.names
         self.triangulator = Triangulator(list(rig), max_reprojection_px=max_reprojection_px)
@@ -98,6 +101,8 @@ class EffectorsCore:
         self.filter = OneEuroFilter(len(PARTS), **dict(smoothing)) if smoothing is not None else None
         self.gate = MotionGate(len(PARTS), **dict(motion_gate)) if motion_gate is not None else None
         self.min_conf = float(min_blob_confidence)
+        self.guess_max_px = float(guess_max_px)
+        self.points_from_guesses = 0
         self.rejected_views = 0
         self.agree = bool(agree_labels)
         self.relabelled_views = 0
@@ -113,20 +118,46 @@ class EffectorsCore:
         for v, name in enumerate(self.names):
             if name in blobs:
                 px[:, v], conf[:, v] = blobs[name]
+        guesses = np.isfinite(px).all(axis=2) & (conf > 0) & (conf < self.min_conf)   # (3, V)
+        px_all, conf_all = px.copy(), conf.copy()
         px[conf < self.min_conf] = np.nan
+        relabelled = []
         if self.agree and len(self.names) >= 3:
             px, conf, changed = agree_labels(self.triangulator, list(self.rig), px, conf,
                                              max_px=self.triangulator.max_reprojection_px)
-            self.relabelled_views += len(changed)
+            relabelled += changed
         if self.agree:
             px, conf, changed = relabel_faceless_views(self.triangulator, px, conf,
                                                        max_px=self.triangulator.max_reprojection_px)
-            self.relabelled_views += len(changed)
+            relabelled += changed
+        self.relabelled_views += len(relabelled)
+        guesses[:, relabelled] = False          # a relabelled view's guesses carry its old labels
         prior = None
         if (stamp_ns is not None and self._last_t is not None
                 and 0 < (stamp_ns - self._last_t) * 1e-9 <= PRIOR_MAX_AGE_S):
             prior = self._last
-        return self.triangulator.solve(px, conf, prior=prior)
+        tri = self.triangulator.solve(px, conf, prior=prior)
+        if self.guess_max_px > 0 and guesses.any():
+            self._fill_from_guesses(tri, px, conf, px_all, conf_all, guesses)
+        return tri
+
+    def _fill_from_guesses(self, tri, px, conf, px_all, conf_all, guesses) -> None:
+        """Points the measured blobs leave missing, made with a hidden hand's prediction (a report
+        under ``min_blob_confidence``: ``guesses`` (3, V)) where it meets at least one measured ray
+        within ``guess_max_px``; ``tri`` is updated in place, counted in ``points_from_guesses``."""
+        rows = [p for p in range(len(PARTS)) if not tri.present[p] and guesses[p].any()
+                and np.isfinite(px[p]).all(axis=1).any()]
+        if not rows:
+            return
+        trial_px = np.where(guesses[rows][..., None], px_all[rows], px[rows])
+        trial = self.triangulator.solve(trial_px, np.where(guesses[rows], conf_all[rows], conf[rows]))
+        for k, p in enumerate(rows):
+            measured = trial.used[k] & ~guesses[p]
+            if not (trial.present[k] and measured.any() and trial.residual_px[k] <= self.guess_max_px):
+                continue
+            for name in ("points", "residual_px", "view_residual_px", "used", "rejected", "confidence"):
+                getattr(tri, name)[p] = getattr(trial, name)[k]
+            self.points_from_guesses += 1
 
     def step(self, blobs: Mapping[str, tuple[np.ndarray, np.ndarray]],
              markers: Mapping[str, Mapping[int, np.ndarray]], stamp_ns: int,

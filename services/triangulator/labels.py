@@ -2,23 +2,26 @@
 
 One tracker can mislabel its view (the hands swapped after a crossing it could not follow, a hand
 taken for the face, or all three labels rotated: a user who walked out of a view and came back in
-face first) while the others are right.  The per-point view rejection of :mod:`.triangulate` would
+face first) while the others are right. The per-point view rejection of :mod:`.triangulate` would
 then drop that view's blob from each point at best, or, when two wrong blobs happen to agree with
-one right one, combine them.  :func:`agree_labels` looks at each view in turn before the solve: the
+one right one, combine them. :func:`agree_labels` looks at each view in turn before the solve: the
 other views alone triangulate face and hands; the view's own blobs are reprojected against those
-points under every permutation of the three labels.  A label a permutation moves is *checked* when
-its blob reprojects within ``max_px`` of the others' point for its new label, or, where only one
-other view sees that label (no point to reproject against), when the two views' rays meet (their
-two-view triangulation within ``max_px``); a blob moved to a label no other view sees cannot be
-checked and is left out.  A permutation is taken when it checks at least one label, fails none,
+points under every permutation of the three labels. A label a permutation moves is *checked* when
+its blob reprojects within ``max_px`` of the others' point for its new label, or, where the others
+make no point for it (one other view sees it, or several that disagree), when its ray meets exactly
+one of those views' rays (their two-view triangulation within ``max_px``: of two disagreeing views,
+the one it meets is the one it sides with); a blob moved to a label no other view sees cannot be
+checked and is left out. A permutation is taken when it checks at least one label, fails none,
 leaves no blob out that fitted its own label, and clearly fits better (the identity off by more than
-half ``max_px`` somewhere; the checked labels' summed error under ``ratio`` times what they had under
-their own labels); of several, the one checking the most labels against the others' points wins,
-then the one checking the most labels, then the largest gain (a blob the others' points place
-outweighs two rays that happen to meet).  The view's labels are then permuted
-accordingly (counted by the caller).  With two views there is no majority; there (and wherever the
-majority cannot decide) :func:`relabel_faceless_views` believes the views that see the face over a
-view that lost it.
+half ``max_px`` somewhere; the checked labels' summed error under ``ratio`` times what they had
+under their own labels); of several, the one checking the most labels against the others' points
+wins, then the one checking the most labels, then the largest gain (a blob the others' points place
+outweighs two rays that happen to meet). Of the views with a permutation, the best one's is taken
+first (the same ranking), and the others are looked at again against the corrected labels, until
+none changes (each view at most once): a view that two wrong ones outvote under a label is corrected
+after the rotated one is (the order of the cameras does not matter). Counted by the caller. With two
+views there is no majority; there (and wherever the majority cannot decide)
+:func:`relabel_faceless_views` believes the views that see the face over a view that lost it.
 
 Shapes: ``P`` = 3 labels (face, left_hand, right_hand), ``V`` views; pixels (P, V, 2), NaN = not seen.
 """
@@ -63,43 +66,51 @@ def agree_labels(triangulator, cameras, px: np.ndarray, conf: np.ndarray, max_px
         return px, conf, []          # every view agrees with all the others: nothing to permute
     px, conf = px.copy(), conf.copy()
     changed = []
-    for v in range(V):
-        if seen[:, v].sum() == 0:
-            continue
-        others = px.copy()
-        others[:, v] = np.nan
-        if (np.isfinite(others).all(axis=2).sum(axis=1) < 2).all():
-            continue
-        pts = triangulator.solve(others, conf).points                # (3, 3)
-        err = _reprojection_matrix(cameras[v], pts, px[:, v])
-        own = [err[p, p] for p in range(3) if seen[p, v] and np.isfinite(err[p, p])]
-        if not own or max(own) <= 0.5 * max_px:
-            continue
-        best, best_rank, best_left_out = None, None, ()
-        for perm in PERMUTATIONS:        # label p of this view is really label perm[p]
-            moved = [p for p in range(3) if seen[p, v] and perm[p] != p]
-            if not moved:
-                continue
-            checked = _checked_errors(triangulator, px, conf, seen, v, err, moved, perm)
-            if checked is None:
-                continue
-            e, left_out = checked
-            if not e or any(np.isfinite(err[p, p]) and err[p, p] <= max_px for p in left_out):
-                continue
-            if any(not np.isfinite(x) or x > max_px for x in e.values()):
-                continue
-            before = float(np.nansum([err[p, p] for p in e]))
-            if not sum(e.values()) < ratio * before:
-                continue
-            rank = (sum(np.isfinite(err[p, perm[p]]) for p in e), len(e), before - float(sum(e.values())))
-            if best_rank is None or rank > best_rank:
-                best, best_rank, best_left_out = perm, rank, left_out
-        if best is None:
-            continue
-        px, conf = _permuted(px, conf, v, best, best_left_out)
+    while True:                      # the best-checked correction first: it gives the others a point
+        found = [(c[0], v, c[1], c[2]) for v in range(V) if v not in changed and seen[:, v].any()
+                 and (c := _best_permutation(triangulator, cameras, px, conf, seen, v, max_px, ratio))]
+        if not found:
+            break
+        _, v, perm, left_out = max(found, key=lambda f: f[0])
+        px, conf = _permuted(px, conf, v, perm, left_out)
         seen[:, v] = np.isfinite(px[:, v]).all(axis=1)
         changed.append(v)
     return px, conf, changed
+
+
+def _best_permutation(triangulator, cameras, px, conf, seen, v, max_px, ratio):
+    """``(rank, perm, labels left out)`` of the best permutation of view ``v``'s labels against the
+    other views (see :func:`agree_labels`), or None when none is clearly better than its own."""
+    others = px.copy()
+    others[:, v] = np.nan
+    if (np.isfinite(others).all(axis=2).sum(axis=1) < 2).all():
+        return None
+    pts = triangulator.solve(others, conf).points                # (3, 3)
+    err = _reprojection_matrix(cameras[v], pts, px[:, v])
+    own = [err[p, p] for p in range(3) if seen[p, v] and np.isfinite(err[p, p])]
+    if not own or max(own) <= 0.5 * max_px:
+        return None
+    best = None
+    for perm in PERMUTATIONS:        # label p of this view is really label perm[p]
+        moved = [p for p in range(3) if seen[p, v] and perm[p] != p]
+        if not moved:
+            continue
+        checked = _checked_errors(triangulator, px, conf, seen, v, err, moved, perm, max_px)
+        if checked is None:
+            continue
+        e, left_out = checked
+        on_points = sum(np.isfinite(err[p, perm[p]]) for p in e)
+        if not e or any(np.isfinite(err[p, p]) and err[p, p] <= max_px for p in left_out):
+            continue
+        if any(not np.isfinite(x) or x > max_px for x in e.values()):
+            continue
+        before = float(np.nansum([err[p, p] for p in e]))
+        if not sum(e.values()) < ratio * before:
+            continue
+        rank = (on_points, len(e), before - float(sum(e.values())))
+        if best is None or rank > best[0]:
+            best = (rank, perm, left_out)
+    return best
 
 
 def _permuted(px: np.ndarray, conf: np.ndarray, v: int, perm, drop=()) -> tuple[np.ndarray, np.ndarray]:
@@ -115,12 +126,13 @@ def _permuted(px: np.ndarray, conf: np.ndarray, v: int, perm, drop=()) -> tuple[
 
 
 def _checked_errors(triangulator, px: np.ndarray, conf: np.ndarray, seen: np.ndarray, v: int,
-                    err: np.ndarray, moved: list[int], perm) -> tuple[dict[int, float], list[int]] | None:
+                    err: np.ndarray, moved: list[int], perm,
+                    max_px: float) -> tuple[dict[int, float], list[int]] | None:
     """``({moved label: its error under its new label, px}, [labels left out])`` for view ``v``'s
-    labels ``moved`` by ``perm``: against the other views' point (``err``) where they have one; where
-    exactly one other view sees the new label, the two views' two-view triangulation residual; a
-    label moved to what no other view sees is left out.  None when two or more other views see the
-    new label but gave no point (they disagree: nothing to check against)."""
+    labels ``moved`` by ``perm``: against the other views' point (``err``) where they have one; else
+    the two-view residual with the other view that sees the new label (of several, which disagree,
+    the one this blob meets); a label moved to what no other view sees is left out.  None when
+    several other views see the new label, gave no point, and this blob meets none or several."""
     errors, left_out = {}, []
     for p in moved:
         q = perm[p]
@@ -130,16 +142,23 @@ def _checked_errors(triangulator, px: np.ndarray, conf: np.ndarray, seen: np.nda
         partners = [w for w in np.flatnonzero(seen[q]) if w != v]
         if not partners:
             left_out.append(p)
-        elif len(partners) == 1:
-            pair = np.full_like(px, np.nan)
-            pair[q, v], pair[q, partners[0]] = px[p, v], px[q, partners[0]]
-            pair_conf = np.zeros_like(conf)
-            pair_conf[q, v], pair_conf[q, partners[0]] = conf[p, v], conf[q, partners[0]]
-            res = triangulator.solve(pair, pair_conf, reject=False).view_residual_px[q, v]
-            errors[p] = float(res) if np.isfinite(res) else np.inf
-        else:
-            return None
+            continue
+        meets = [_pair_residual(triangulator, px, conf, v, p, w, q) for w in partners]
+        if len(partners) > 1 and sum(m <= max_px for m in meets) != 1:
+            return None                      # the others disagree, and this blob sides with none or all
+        errors[p] = min(meets)
     return errors, left_out
+
+
+def _pair_residual(triangulator, px: np.ndarray, conf: np.ndarray, v: int, p: int, w: int, q: int) -> float:
+    """Two-view residual (px) of view ``v``'s label-``p`` blob with view ``w``'s label-``q`` blob
+    (inf when the rays do not make a point in front of both)."""
+    pair = np.full_like(px, np.nan)
+    pair[q, v], pair[q, w] = px[p, v], px[q, w]
+    pair_conf = np.zeros_like(conf)
+    pair_conf[q, v], pair_conf[q, w] = conf[p, v], conf[q, w]
+    res = triangulator.solve(pair, pair_conf, reject=False).view_residual_px[q, v]
+    return float(res) if np.isfinite(res) else np.inf
 
 
 def relabel_faceless_views(triangulator, px: np.ndarray, conf: np.ndarray,

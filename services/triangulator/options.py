@@ -30,6 +30,8 @@ class Options:
     max_reprojection_px: float = 3.0    # a view further off than this is rejected (pixels)
     min_blob_confidence: float = 0.2    # blobs below are not used (0.15 = a hidden hand's prediction)
     agree_labels: bool = True           # a view whose labels are permuted is corrected (labels.py)
+    guess_max_px: float = 1.0           # a hidden hand's prediction fills a point the blobs leave missing
+    #                                     when it meets a measured ray within this (px); 0: never
     smoothing: dict | None = None       # None | {min_cutoff: Hz, beta: Hz per m/s, d_cutoff: Hz, max_gap_s}
     motion_gate: dict | None = dataclasses.field(default_factory=dict)  # None (off) | {max_accel_m_s2,
     #                                     slack_m, relock_frames, max_gap_s}: jumps -> missing

@@ -39,7 +39,7 @@ def build(options: Options, rig: CameraRig | None) -> tuple[EffectorsCore, ViewJ
                              panel_method=options.panel_method, smoothing=smoothing,
                              motion_gate=options.gate_settings,
                              min_blob_confidence=options.min_blob_confidence,
-                             agree_labels=options.agree_labels)
+                             agree_labels=options.agree_labels, guess_max_px=options.guess_max_px)
         joiner = ViewJoiner(join=options.join, deadline_ms=options.deadline_ms,
                             stamp_tolerance_ms=options.stamp_tolerance_ms,
                             cameras=rig.names, kinds=("blobs",))
@@ -106,7 +106,7 @@ def report_counters(node, core: EffectorsCore, joiner: ViewJoiner, seen: dict) -
     """Gauges of the joiner and the gate; counts of rejected and relabelled views since last time."""
     for name, value in joiner.counters.items():
         node.gauge(f"join.{name}", value)
-    for name in ("rejected_views", "relabelled_views"):
+    for name in ("rejected_views", "relabelled_views", "points_from_guesses"):
         value = getattr(core, name)
         if value != seen.get(name, 0):
             node.count(name, value - seen.get(name, 0))

@@ -103,6 +103,30 @@ def test_a_view_with_rotated_labels_gives_its_hand_where_one_other_view_sees_it(
     assert core.relabelled_views == 20
 
 
+@pytest.mark.parametrize("rig_name,at_least", [("studio3", 20), ("room3", 15)])
+def test_a_rotated_view_sides_with_the_one_of_two_disagreeing_views_its_blob_meets(rig_name, at_least):
+    """The CMU clip with three cameras (frames 352-372, issue 9): cam0 sees both hands and no face,
+    cam1's right-hand track sits on the face, cam2's three labels are rotated.  The right hand's two
+    other views disagree, so there is no point to check cam2 against; its blob (under the left-hand
+    label) meets cam0's right-hand ray and not cam1's, which says which of the two is right: cam2 is
+    corrected, and the right hand is made from cam0 and cam2, without cam1's wrong blob.  (The
+    room rig's cameras stand 4-5 m away: there 0.5 px of noise puts cam2's face-label blob more
+    than 3 px from the others' left hand in a few frames, and nothing can be checked.)"""
+    rig = CameraRig.load(config_dir() / "cameras" / f"{rig_name}.yaml")
+    rng = np.random.default_rng(5)
+    core = EffectorsCore(rig)
+    edit = {"cam0": {"face": None}, "cam1": {"right_hand": "face"},
+            "cam2": {"face": "left_hand", "left_hand": "right_hand", "right_hand": "face"}}
+    right = 0
+    for _ in range(20):
+        t = TRUTH + rng.normal(0.0, 0.05, TRUTH.shape)
+        tri = core.points(_views(rig, t, edit, rng))
+        if np.linalg.norm(tri.points[2] - t[2]) < 0.025 and tri.used[2].tolist() == [True, False, True]:
+            right += 1
+            assert np.linalg.norm(tri.points[1] - t[1]) < 0.025 and np.linalg.norm(tri.points[0] - t[0]) < 0.025
+    assert right >= at_least, f"the right hand from cam0 and the corrected cam2 in {right} of 20 frames"
+
+
 @pytest.mark.parametrize("rig_name", ["studio3", "room3"])
 def test_a_rotated_view_is_placed_by_the_others_points_before_two_rays_that_meet(rig_name):
     """The rotated view's left-hand blob (really the right hand) also meets the one other view's

@@ -134,14 +134,20 @@ def test_bad_options_are_refused(rig2):
         run([], rig2, join="nearest")
 
 
-def test_predicted_blobs_are_not_triangulated(rig2):
-    """The tracker reports a hidden hand's prediction at confidence 0.15: not a measurement."""
+def test_a_predicted_blob_only_fills_a_hand_where_it_meets_the_measured_ray(rig2):
+    """The tracker reports a hidden hand's prediction at confidence 0.15: not a measurement, so it
+    is never combined with measured blobs it does not meet; where it meets one (within
+    ``guess_max_px``) it fills the hand, counted as ``points_from_guesses``."""
     cams = list(rig2)
-    guessed = blobs_msg(cams[1], 0)
-    guessed.body["blobs"]["left_hand"]["confidence"] = 0.15
-    node = run([blobs_msg(cams[0], 0), guessed], rig2)
-    pts = node.on("effectors")[0].body["points"]
-    assert pts["left_hand"] is None and pts["face"] is not None
+    met, off = blobs_msg(cams[1], 0), blobs_msg(cams[1], 1)
+    met.body["blobs"]["left_hand"]["confidence"] = 0.15
+    off.body["blobs"]["left_hand"]["confidence"] = 0.15
+    off.body["blobs"]["left_hand"]["centroid"][1] += 12.0         # across the epipolar lines
+    node = run([blobs_msg(cams[0], 0), met, blobs_msg(cams[0], 1), off], rig2)
+    first, second = (m.body["points"] for m in node.on("effectors"))
+    assert np.linalg.norm(np.subtract(first["left_hand"]["position"], TRUTH["left_hand"])) < 0.005
+    assert second["left_hand"] is None and second["face"] is not None
+    assert node.status.counters["points_from_guesses"] == 1
 
 
 def test_the_first_tick_sent_again_is_answered_again_later_repeats_are_not(rig2):

@@ -1,0 +1,45 @@
+"""A hidden hand's prediction (the tracker's report at confidence 0.15, under the triangulator's
+``min_blob_confidence``) fills a point the measured blobs leave missing, but only where it meets a
+measured ray: the CMU clip's far cameras see a hand as a few pixels that a hidden other hand's track
+takes for a merge, and the hand seen in both views was then lost in 3D (issue 9)."""
+import numpy as np
+
+from kagami.runtime.cameras import CameraRig
+from kagami.runtime.paths import config_dir
+from kagami.triangulator.core import EffectorsCore
+from kagami.triangulator.options import Options
+
+TRUTH = np.array([[0.0, -0.19, 1.17], [0.2, -0.40, 0.77], [-0.2, -0.40, 0.77]])   # face, left, right
+RIG = CameraRig.load(config_dir() / "cameras" / "studio.yaml")
+
+
+def _blobs(offset_px: float, guess_conf: float = 0.15):
+    """cam0 sees all three; cam1 reports its left hand as a prediction ``offset_px`` off the truth."""
+    blobs = {}
+    for cam in RIG:
+        px, conf = cam.project(TRUTH), np.full(3, 0.9)
+        if cam.name == "cam1":
+            px[1] += [0.0, offset_px]           # across the studio pair's (horizontal) epipolar lines
+            conf[1] = guess_conf
+        blobs[cam.name] = (px, conf)
+    return blobs
+
+
+def test_a_prediction_that_meets_the_measured_ray_fills_the_hand_and_is_counted():
+    core = EffectorsCore(RIG)
+    tri = core.points(_blobs(0.3))
+    assert np.linalg.norm(tri.points[1] - TRUTH[1]) < 0.01
+    assert tri.used[1].all() and core.points_from_guesses == 1
+    assert np.linalg.norm(tri.points[2] - TRUTH[2]) < 0.001, "the measured points are untouched"
+
+
+def test_a_prediction_off_the_measured_ray_leaves_the_hand_missing():
+    core = EffectorsCore(RIG)
+    tri = core.points(_blobs(8.0))
+    assert not np.isfinite(tri.points[1]).any() and core.points_from_guesses == 0
+
+
+def test_guesses_can_be_switched_off_and_a_zero_confidence_is_no_guess():
+    assert not np.isfinite(EffectorsCore(RIG, guess_max_px=0).points(_blobs(0.3)).points[1]).any()
+    assert not np.isfinite(EffectorsCore(RIG).points(_blobs(0.3, guess_conf=0.0)).points[1]).any()
+    assert Options().guess_max_px == 1.0
