@@ -4,23 +4,25 @@ One tracker can mislabel its view (the hands swapped after a crossing it could n
 taken for the face, or all three labels rotated: a user who walked out of a view and came back in
 face first) while the others are right. The per-point view rejection of :mod:`.triangulate` would
 then drop that view's blob from each point at best, or, when two wrong blobs happen to agree with
-one right one, combine them. :func:`agree_labels` looks at each view in turn before the solve: the
-other views alone triangulate face and hands; the view's own blobs are reprojected against those
-points under every permutation of the three labels. A label a permutation moves is *checked* when
-its blob reprojects within ``max_px`` of the others' point for its new label, or, where the others
-make no point for it (one other view sees it, or several that disagree), when its ray meets exactly
-one of those views' rays (their two-view triangulation within ``max_px``: of two disagreeing views,
-the one it meets is the one it sides with); a blob moved to a label no other view sees cannot be
-checked and is left out. A permutation is taken when it checks at least one label, fails none,
-leaves no blob out that fitted its own label, and clearly fits better (the identity off by more than
-half ``max_px`` somewhere; the checked labels' summed error under ``ratio`` times what they had
-under their own labels); of several, the one checking the most labels against the others' points
-wins, then the one checking the most labels, then the largest gain (a blob the others' points place
-outweighs two rays that happen to meet). Of the views with a permutation, the best one's is taken
-first (the same ranking), and the others are looked at again against the corrected labels, until
-none changes (each view at most once): a view that two wrong ones outvote under a label is corrected
-after the rotated one is (the order of the cameras does not matter). Counted by the caller. With two
-views there is no majority; there (and wherever the majority cannot decide)
+one right one, combine them. :func:`agree_labels` looks at each view before the solve: the other
+views alone triangulate face and hands; the view's own blobs are reprojected against those points
+under every permutation of the three labels. A blob's *own error* is its distance to the others'
+point for its own label or, where they make none, the residual of its ray with theirs. A label a
+permutation moves is *checked* when its blob reprojects within ``2 * max_px`` of the others' point
+for its new label (its error and the point's, ``POINT_SLACK``), or, where the others make no point
+for it (one other view sees it, or several that disagree), when its ray meets exactly one of those
+views' rays (their two-view triangulation within ``max_px``: of two disagreeing views, the one it
+meets is the one it sides with); a blob moved to a label no other view sees cannot be checked and is
+left out. A permutation is taken when it checks at least one label, fails none, moves no blob that
+fits the others' point for its own label, leaves none out whose own error is within ``max_px``, and
+clearly fits better (an own error over half ``max_px`` somewhere; the checked labels' summed error
+under ``ratio`` times their own errors); of several, the one checking the most labels against the
+others' points wins, then the one checking the most labels, then the largest gain (a blob the
+others' points place outweighs two rays that happen to meet). Of the views with a permutation, the
+best one's is taken first (the same ranking), and the others are looked at again against the
+corrected labels, until none changes (each view at most once): a view that two wrong ones outvote
+under a label is corrected after the rotated one is, whatever the order of the cameras. Counted by
+the caller. With two views there is no majority; there (and wherever the majority cannot decide)
 :func:`relabel_faceless_views` believes the views that see the face over a view that lost it.
 
 Shapes: ``P`` = 3 labels (face, left_hand, right_hand), ``V`` views; pixels (P, V, 2), NaN = not seen.
@@ -32,6 +34,7 @@ import itertools
 import numpy as np
 
 PERMUTATIONS = [p for p in itertools.permutations(range(3)) if p != (0, 1, 2)]
+POINT_SLACK = 2.0  # a blob checked against the others' point: its error and theirs (max_px each)
 REACH_M = 1.0     # a hand is never farther than this from the face (an arm's length and a half-shoulder)
 
 
@@ -83,28 +86,33 @@ def _best_permutation(triangulator, cameras, px, conf, seen, v, max_px, ratio):
     other views (see :func:`agree_labels`), or None when none is clearly better than its own."""
     others = px.copy()
     others[:, v] = np.nan
-    if (np.isfinite(others).all(axis=2).sum(axis=1) < 2).all():
+    if not np.isfinite(others).all(axis=2).any():
         return None
     pts = triangulator.solve(others, conf).points                # (3, 3)
     err = _reprojection_matrix(cameras[v], pts, px[:, v])
-    own = [err[p, p] for p in range(3) if seen[p, v] and np.isfinite(err[p, p])]
-    if not own or max(own) <= 0.5 * max_px:
+    own = np.full(3, np.nan)         # (3,) each label's own error: against the others' point, else their rays
+    for p in np.flatnonzero(seen[:, v]):
+        partners = [w for w in np.flatnonzero(seen[p]) if w != v]
+        own[p] = err[p, p] if not np.isnan(err[p, p]) else \
+            min((_pair_residual(triangulator, px, conf, v, p, w, p) for w in partners), default=np.nan)
+    if not np.isfinite(own).any() or np.nanmax(own) <= 0.5 * max_px:
         return None
     best = None
     for perm in PERMUTATIONS:        # label p of this view is really label perm[p]
         moved = [p for p in range(3) if seen[p, v] and perm[p] != p]
-        if not moved:
-            continue
+        if not moved or any(err[p, p] <= max_px for p in moved):
+            continue                 # a blob that fits the others' point for its own label stays
         checked = _checked_errors(triangulator, px, conf, seen, v, err, moved, perm, max_px)
         if checked is None:
             continue
         e, left_out = checked
         on_points = sum(np.isfinite(err[p, perm[p]]) for p in e)
-        if not e or any(np.isfinite(err[p, p]) and err[p, p] <= max_px for p in left_out):
+        if not e or any(np.isfinite(own[p]) and own[p] <= max_px for p in left_out):
             continue
-        if any(not np.isfinite(x) or x > max_px for x in e.values()):
+        if any(not np.isfinite(x) or x > (POINT_SLACK * max_px if np.isfinite(err[p, perm[p]]) else max_px)
+               for p, x in e.items()):
             continue
-        before = float(np.nansum([err[p, p] for p in e]))
+        before = float(np.nansum([own[p] for p in e]))
         if not sum(e.values()) < ratio * before:
             continue
         rank = (on_points, len(e), before - float(sum(e.values())))

@@ -128,6 +128,23 @@ def test_a_rotated_view_sides_with_the_one_of_two_disagreeing_views_its_blob_mee
 
 
 @pytest.mark.parametrize("rig_name", ["studio3", "room3"])
+def test_a_blob_that_fits_the_others_point_for_its_own_label_is_never_moved(rig_name):
+    """The held-out placement with three cameras (frame 477): cam0's left-hand track sits on the
+    face, its right hand is right.  Moving the face blob to the face is right; moving the right
+    hand, which the other two views' right hand places, to the left hand (its ray meets cam1's left
+    hand by chance) made a left hand 1.4 m off."""
+    rig = CameraRig.load(config_dir() / "cameras" / f"{rig_name}.yaml")
+    rng = np.random.default_rng(7)
+    core = EffectorsCore(rig)
+    edit = {"cam0": {"face": None, "left_hand": "face"}, "cam1": {"face": None}, "cam2": {"left_hand": None}}
+    for _ in range(20):
+        t = TRUTH + rng.normal(0.0, 0.05, TRUTH.shape)
+        tri = core.points(_views(rig, t, edit, rng))
+        assert np.linalg.norm(tri.points[2] - t[2]) < 0.025 and tri.used[2].all()
+        assert not np.isfinite(tri.points[1]).all() or np.linalg.norm(tri.points[1] - t[1]) < 0.025
+
+
+@pytest.mark.parametrize("rig_name", ["studio3", "room3"])
 def test_a_rotated_view_is_placed_by_the_others_points_before_two_rays_that_meet(rig_name):
     """The rotated view's left-hand blob (really the right hand) also meets the one other view's
     left hand somewhere along its epipolar line; the right hand the two other views triangulate
