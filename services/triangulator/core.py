@@ -16,7 +16,7 @@ from kagami.runtime.cameras import CameraRig
 from kagami.runtime.errors import MessageError
 from kagami.runtime.body import EFFECTORS
 
-from .labels import agree_labels, relabel_faceless_views
+from .labels import agree_labels, relabel_by_prior, relabel_faceless_views
 from .panel import PanelEstimator, PanelModel
 from .smoothing import MotionGate, OneEuroFilter
 from .triangulate import Triangulator
@@ -107,7 +107,7 @@ class EffectorsCore:
         self.agree = bool(agree_labels)
         self.relabelled_views = 0
         self._last = np.full((len(PARTS), 3), np.nan)   # last published positions
-        self._last_t: int | None = None
+        self._last_t = np.full(len(PARTS), np.nan)      # and when (capture stamp, ns)
 
     def points(self, blobs: Mapping[str, tuple[np.ndarray, np.ndarray]], stamp_ns: int | None = None):
         """Triangulate face and hands: ``blobs`` {camera: (pixels (3, 2), confidence (3,))}.
@@ -133,9 +133,14 @@ class EffectorsCore:
         self.relabelled_views += len(relabelled)
         guesses[:, relabelled] = False          # a relabelled view's guesses carry its old labels
         prior = None
-        if (stamp_ns is not None and self._last_t is not None
-                and 0 < (stamp_ns - self._last_t) * 1e-9 <= PRIOR_MAX_AGE_S):
-            prior = self._last
+        if stamp_ns is not None:
+            age_s = (stamp_ns - self._last_t) * 1e-9
+            fresh = (age_s > 0) & (age_s <= PRIOR_MAX_AGE_S)          # NaN (never published): not fresh
+            prior = np.where(fresh[:, None], self._last, np.nan) if fresh.any() else None
+        if self.agree and prior is not None:
+            px, conf, changed = relabel_by_prior(self.triangulator, px, conf, prior)
+            self.relabelled_views += len(changed)
+            guesses[:, changed] = False
         tri = self.triangulator.solve(px, conf, prior=prior)
         if self.guess_max_px > 0 and guesses.any():
             self._fill_from_guesses(tri, px, conf, px_all, conf_all, guesses)
@@ -177,7 +182,7 @@ class EffectorsCore:
             present = present & self.gate(stamp_ns * 1e-9, positions)
             positions = np.where(present[:, None], positions, np.nan)
         self._last = np.where(present[:, None], positions, self._last)
-        self._last_t = stamp_ns
+        self._last_t = np.where(present, float(stamp_ns), self._last_t)
         if self.filter is not None:
             positions = self.filter(stamp_ns * 1e-9, positions)
         points = {}

@@ -35,6 +35,8 @@ import numpy as np
 
 PERMUTATIONS = [p for p in itertools.permutations(range(3)) if p != (0, 1, 2)]
 POINT_SLACK = 2.0  # a blob checked against the others' point: its error and theirs (max_px each)
+FAR_M = 1e6          # a missing point or prior, for distances
+PRIOR_NEAR_M = 0.15  # a point this close to where its label was a moment ago continues it
 REACH_M = 1.0     # a hand is never farther than this from the face (an arm's length and a half-shoulder)
 
 
@@ -238,5 +240,65 @@ def relabel_faceless_views(triangulator, px: np.ndarray, conf: np.ndarray,
             px[:, v], conf[:, v] = best
             base_sol = triangulator.solve(px, conf)
             seen = np.isfinite(px).all(axis=2)
+            changed.append(v)
+    return px, conf, changed
+
+
+def relabel_by_prior(triangulator, px: np.ndarray, conf: np.ndarray, prior: np.ndarray,
+                     near_m: float = PRIOR_NEAR_M) -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """``(px, conf, relabelled views)``: where views disagree and neither a majority nor the face
+    decided, a view whose permuted labels make points where those labels were a moment ago is
+    permuted.
+
+    Two views that see the same two blobs under swapped labels are symmetric: either could be the
+    wrong one, the two-view checks above accept both, and with hands at one height the swapped rays
+    of a side-by-side pair even meet, far from either hand.  Where each label was last published
+    (``prior`` (3, 3), NaN where not recent) says which: a permutation is taken when every blob it
+    moves makes a point with another view within ``near_m`` of its new label's prior, and less than
+    half as far from it as from any other label's (hands about to cross are near both; a blob moved
+    to a label no other view sees is left out), it keeps every point that lay near its prior, and
+    it makes more such points than before; of several, the most, then the smaller summed residual.
+    """
+    seen = np.isfinite(px).all(axis=2)
+    known = np.isfinite(prior).all(axis=1)
+
+    def near(sol):             # (3,) each point near its own label's prior, and twice as far from the others'
+        pts = np.where(sol.present[:, None], sol.points, FAR_M)
+        d = np.linalg.norm(pts[:, None, :] - np.where(known[:, None], prior, -FAR_M)[None, :, :], axis=2)  # (3, 3)
+        own = np.diag(d)
+        others = np.where(np.eye(3, dtype=bool), np.inf, d).min(axis=1)
+        return sol.present & known & (own <= near_m) & (2.0 * own < others)
+
+    base = triangulator.solve(px, conf)
+    base_near = near(base)
+    if not ((seen.sum(axis=1) >= 2) & known & ~base_near).any():
+        return px, conf, []                    # every recent label two views see continues
+    changed = []
+    for v in range(px.shape[1]):
+        best, best_key = None, None
+        for perm in PERMUTATIONS:               # label p of this view is really label perm[p]
+            moving = [p for p in range(3) if seen[p, v] and perm[p] != p]
+            if not moving:
+                continue
+            alone = [p for p in moving if not (seen[perm[p]] & (np.arange(px.shape[1]) != v)).any()]
+            if len(alone) == len(moving):
+                continue                         # nothing it moves could be checked
+            trial_px, trial_conf = _permuted(px, conf, v, perm, drop=alone)
+            sol = triangulator.solve(trial_px, trial_conf)
+            ok = near(sol)
+            if not all(ok[perm[p]] and sol.used[perm[p], v] for p in moving if p not in alone):
+                continue
+            if (base_near & ~ok).any():
+                continue
+            gain = int(ok.sum() - base_near.sum())
+            if gain <= 0:
+                continue
+            key = (gain, -float(np.nansum(np.where(sol.present, sol.residual_px, 0.0))))
+            if best_key is None or key > best_key:
+                best, best_key = (trial_px, trial_conf, sol), key
+        if best is not None:
+            px, conf, base = best
+            seen = np.isfinite(px).all(axis=2)
+            base_near = near(base)
             changed.append(v)
     return px, conf, changed

@@ -209,3 +209,26 @@ def test_a_faceless_view_is_not_relabelled_on_the_word_of_another_faceless_view(
         np.testing.assert_array_equal(new_px[:, 1], px[:, 1])
         np.testing.assert_array_equal(new_px[0, 0], px[2, 0])      # cam0's head blob is the face
         assert not np.isfinite(new_px[2, 0]).all(), "cam0's right-hand blob: only cam1 vouches for it"
+
+
+def test_two_views_that_swap_hands_are_told_apart_by_where_the_hands_just_were():
+    """Two views, both with the face, and one of them swaps the hands (a crossing its tracker lost):
+    no majority and no face decides, but where each hand was a moment ago does: the swapped view
+    is corrected as long as the hands were seen recently.  Without that, the side-by-side pair's
+    swapped rays (hands at one height) meet far from either hand, and nothing can tell."""
+    rig = CameraRig.load(config_dir() / "cameras" / "studio.yaml")
+    rng = np.random.default_rng(8)
+    core = EffectorsCore(rig)
+    t = TRUTH.copy()
+    for k in range(30):
+        t[1:] += rng.normal(0.0, 0.005, (2, 3))                       # hands moving about 15 cm/s
+        edit = {"cam1": {"left_hand": "right_hand", "right_hand": "left_hand"}} if k >= 10 else {}
+        body = core.step(_views(rig, t, edit, rng), {}, 1_000_000_000 + k * 33_000_000, ["cam0", "cam1"], [])
+        for i, part in enumerate(("left_hand", "right_hand")):
+            assert np.linalg.norm(np.subtract(body["points"][part]["position"], t[1 + i])) < 0.02, (k, part)
+    assert core.relabelled_views == 20
+    fresh = EffectorsCore(rig)              # the same swapped views with no recent hands: nothing to go by
+    tri = fresh.points(_views(rig, t, {"cam1": {"left_hand": "right_hand", "right_hand": "left_hand"}}, rng),
+                       stamp_ns=2_000_000_000)
+    assert fresh.relabelled_views == 0
+    assert np.linalg.norm(tri.points[1] - t[1]) > 0.1, "the swapped rays meet far from either hand"
