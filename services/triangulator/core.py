@@ -78,7 +78,7 @@ class EffectorsCore:
         panel: the panel model (None: no panel estimate).
         panel_method: "triangulate" or "pnp" (see :mod:`kagami.triangulator.panel`).
         smoothing: None or {min_cutoff, beta, d_cutoff, max_gap_s} for a One Euro filter.
-        motion_gate: None or {max_accel_m_s2, slack_m, relock_frames, max_gap_s} for a
+        motion_gate: None or {max_accel_m_s2, slack_m, relock_frames, max_gap_s, max_speed_m_s} for a
             :class:`~kagami.triangulator.smoothing.MotionGate` (points that jump are missing).
         min_blob_confidence: blobs below this are not used (the tracker reports a hidden hand's
             constant-velocity prediction at 0.15: a guess, not a measurement).

@@ -9,7 +9,8 @@ from kagami.runtime.errors import ConfigError
 # `kagami bench triangulator --accuracy --source projected --noise-px 1.5`), while the studio's
 # partly occluded hands give 3-5 px residuals with 2-5 cm 3D errors (end to end through the tracker).
 SMOOTHING_DEFAULTS = {"min_cutoff": 1.0, "beta": 10.0, "d_cutoff": 1.0, "max_gap_s": 0.5}
-GATE_DEFAULTS = {"max_accel_m_s2": 50.0, "slack_m": 0.03, "relock_frames": 3, "max_gap_s": 0.5}
+GATE_DEFAULTS = {"max_accel_m_s2": 50.0, "slack_m": 0.03, "relock_frames": 3, "max_gap_s": 0.5,
+                 "max_speed_m_s": 6.0}
 
 
 def _map_option(name: str, value, defaults: dict, off: str) -> dict | None:
@@ -34,7 +35,7 @@ class Options:
     #                                     when it meets a measured ray within this (px); 0: never
     smoothing: dict | None = None       # None | {min_cutoff: Hz, beta: Hz per m/s, d_cutoff: Hz, max_gap_s}
     motion_gate: dict | None = dataclasses.field(default_factory=dict)  # None (off) | {max_accel_m_s2,
-    #                                     slack_m, relock_frames, max_gap_s}: jumps -> missing
+    #                                     slack_m, relock_frames, max_gap_s, max_speed_m_s}: jumps -> missing
     panel: str | None = "panel.yaml"    # the marker panel (relative to config/), or None for no panel
     panel_method: str = "triangulate"   # triangulate (corners + Kabsch) | pnp (per view, fused)
     cameras: str | None = None          # a cameras.yaml overriding the pipeline's rig

@@ -130,13 +130,18 @@ class MotionGate:
         slack_m: measurement noise allowance, metres.
         relock_frames: rejections in a row after which a position is accepted anyway.
         max_gap_s: a longer gap restarts the point.
+        max_speed_m_s: a velocity above this between two accepted points is not believed (one of
+            them was wrong: a hand's track that sat on the head for a frame); the next point is
+            then judged as after a restart.
     """
 
     def __init__(self, n_points: int, max_accel_m_s2: float = 50.0, slack_m: float = 0.03,
-                 relock_frames: int = 3, max_gap_s: float = 0.5):
-        if max_accel_m_s2 <= 0 or slack_m < 0 or relock_frames < 1:
-            raise ValueError("motion gate needs max_accel_m_s2 > 0, slack_m >= 0, relock_frames >= 1")
+                 relock_frames: int = 3, max_gap_s: float = 0.5, max_speed_m_s: float = 6.0):
+        if max_accel_m_s2 <= 0 or slack_m < 0 or relock_frames < 1 or max_speed_m_s <= 0:
+            raise ValueError("motion gate needs max_accel_m_s2 > 0, slack_m >= 0, relock_frames >= 1, "
+                             "max_speed_m_s > 0")
         self.a_max, self.slack, self.relock = float(max_accel_m_s2), float(slack_m), int(relock_frames)
+        self.v_max = float(max_speed_m_s)
         self.max_gap_s = float(max_gap_s)
         self.p = np.full((n_points, 3), np.nan)     # last accepted position
         self.v = np.full((n_points, 3), np.nan)     # velocity between the last two accepted
@@ -162,6 +167,7 @@ class MotionGate:
         self.rejected += int(reject.sum())
         with np.errstate(invalid="ignore"):
             new_v = np.where((accept & ~restart)[:, None], (points - self.p) / dt[:, None], np.nan)
+            new_v[np.linalg.norm(new_v, axis=1) > self.v_max] = np.nan   # from a wrong point: unknown
         self.v = np.where(accept[:, None], new_v, self.v)
         self.p = np.where(accept[:, None], points, self.p)
         self.t = np.where(accept, t_s, self.t)

@@ -72,3 +72,20 @@ def test_a_point_relocked_after_a_wrong_one_is_not_extrapolated_from_it():
     assert g(8 * dt, np.array([[0.1, 0.26, 1.6]]))[0]                  # the wrong point, taken
     took = [bool(g(k * dt, hand(k))[0]) for k in range(9, 15)]
     assert took == [False, False, True, True, True, True], took
+
+
+def test_a_velocity_through_a_wrong_point_is_not_believed():
+    """Held-out placement, 2 cameras (frames 442-448): after a gap a wrong left hand (on the head,
+    1.2 m off) was taken; the right point two frames later was rejected, the next one was within
+    the wide allowance a point without a velocity gets, and the velocity between the two (13 m/s) then had the next
+    two right points rejected.  A velocity over ``max_speed_m_s`` is not believed."""
+    from kagami.triangulator.smoothing import MotionGate
+    dt = 1 / 30
+    hand = lambda k: np.array([[-1.12, -0.15 - 1.2 * (k - 2) * dt, 1.04]])   # noqa: E731  (1.2 m/s)
+    took = {}
+    for v_max in (6.0, 1e9):
+        g = MotionGate(1, relock_frames=3, max_speed_m_s=v_max)
+        assert g(0.0, np.array([[-1.07, 1.09, 0.84]]))[0]                    # fresh: the wrong point
+        took[v_max] = [bool(g(k * dt, hand(k))[0]) for k in range(2, 7)]
+    assert took[6.0] == [False, True, True, True, True], took          # 1.2 m in 2 frames: rejected
+    assert took[1e9] == [False, True, False, False, True], "without the cap (as before): two more lost"
