@@ -188,11 +188,13 @@ class Triangulator:
         return np.argmin(worst, axis=1)
 
     def _consensus(self, dirs: np.ndarray, norm: np.ndarray, used: np.ndarray,
-                   prior: np.ndarray | None = None) -> np.ndarray:
+                   prior: np.ndarray | None = None, conf: np.ndarray | None = None) -> np.ndarray:
         """(M, V) the largest set of views agreeing (within the threshold) with a point made from a
         pair of them.  Every pair is tried (V = 4: six).  Ties (two views against two) go to the
-        candidate nearest the ``prior`` (M, 3) where it is finite, else to the smaller summed
-        residual — which is a weak judge: a pair's residual hides noise along its epipolar lines."""
+        set of the larger summed confidence ``conf`` (M, V) (a blob found along another camera's
+        ray, 0.45, against two clean ones), then to the candidate nearest the ``prior`` (M, 3) where
+        it is finite, else to the smaller summed residual — which is a weak judge: a pair's
+        residual hides noise along its epipolar lines."""
         m, v = used.shape
         pairs = [(i, j) for i in range(v) for j in range(i + 1, v)]
         w = np.zeros((m, len(pairs), v))
@@ -213,7 +215,8 @@ class Triangulator:
             dist = np.linalg.norm(cand - prior[:, None, :], axis=2)               # metres
             has = np.isfinite(prior).all(axis=1)[:, None] & ok
             tie = np.where(has, 1e3 * dist, spread)
-        score = np.where(n_in >= 2, n_in * 1e6 - tie, -np.inf)
+        trust = 0.0 if conf is None else np.where(inlier, conf[:, None, :], 0.0).sum(axis=2)   # (M, pairs)
+        score = np.where(n_in >= 2, n_in * 1e8 + np.round(trust, 2) * 1e5 - tie, -np.inf)
         best = np.argmax(score, axis=1)
         chosen = inlier[np.arange(m), best]
         return np.where(np.isfinite(score[np.arange(m), best])[:, None], chosen, used)
@@ -253,7 +256,8 @@ class Triangulator:
             rows = np.flatnonzero((worst > thr) & (used.sum(axis=1) >= 3))
             if len(rows):  # several views, some disagree: start from the largest agreeing set
                 used[rows] = self._consensus(dirs[rows], norm[rows], used[rows],
-                                             None if prior is None else np.asarray(prior, float)[rows])
+                                             None if prior is None else np.asarray(prior, float)[rows],
+                                             None if cw is None else cw[rows])
                 p_sub, w[rows] = self._solve_used(dirs[rows], used[rows], None if cw is None else cw[rows])
                 points[rows] = p_sub
                 ok = np.isfinite(p_sub).all(axis=1)

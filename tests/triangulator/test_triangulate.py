@@ -157,3 +157,20 @@ def test_two_agreeing_wrong_views_do_not_outvote_two_better_ones(rig4):
     assert pick[0] > 0.5
     assert pick[1] > 0.99
     assert rms_cm(r.points, X[ok]) < 1.0
+
+
+def test_two_views_against_two_the_more_trusted_pair_wins_over_the_prior(rig4):
+    """1.25 m off the origin, 3 cameras (CMU clip frames 455-458): a far view's left hand found
+    along another camera's ray (confidence 0.45) lay 14 px off and met one clean view; the other
+    clean view met the first.  The tie went to the candidate nearest the last published point,
+    itself made with the guided blob, so it stayed 8 cm off for frames.  The two clean blobs win."""
+    X = body_points(1)
+    px = observe(rig4, X, noise_px=0.0)
+    px[0, 2] = np.nan                                   # three views see it
+    px[0, 3] += [14.0, 0.0]                              # the guided blob, off
+    conf = np.array([[0.9, 0.9, 0.0, 0.45]])
+    tri = Triangulator(list(rig4))
+    wrong = tri.solve(np.where(np.arange(4)[None, :, None] == 1, np.nan, px), conf).points   # views 0 and 3
+    r = tri.solve(px, conf, prior=wrong)
+    assert r.used[0].tolist() == [True, True, False, False]
+    assert np.linalg.norm(r.points[0] - X[0]) < 1e-6
