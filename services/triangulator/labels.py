@@ -179,18 +179,18 @@ def relabel_faceless_views(triangulator, px: np.ndarray, conf: np.ndarray,
     A tracker anchors its labels on the face (its side-of-body test is centred there); a view that
     lost the face (the user turned away from it, or walked out and back in) keeps its hand labels
     only by following the tracks, and those can rotate: the right-hand label on the head, the left
-    on the right hand. With two views there is no majority to say which of two disagreeing views is
-    wrong; the one without a face is the one to doubt. A permutation of its labels is taken when it
+    on the right hand.  With two views there is no majority to say which of two disagreeing views is
+    wrong; the one without a face is the one to doubt.  A permutation of its labels is taken when it
     makes more labels triangulate and keeps every point the other views make without it; a blob it
-    moves must make a point with a view that has a face (a third view that disagrees may be rejected
-    from it; else the blob is left out, not kept under a label that fits nowhere or that only
-    another doubtful view vouches for) — also a blob whose own label no other view sees (1.25 m off
-    the origin, a faceless view took the right hand for the left for a third of a second while the
-    face-seeing view saw the right hand alone) — and a hand it makes lies within ``REACH_M`` of the
-    face (where the face is triangulated; where it is not, two rays can still meet by chance: the
-    held-out placement had one right hand 1.1 m behind the user). Of several, the largest gain wins,
-    then the smaller summed residual (two rays that meet by chance along an epipolar line rarely
-    meet as closely as two rays of one point).
+    moves must make a point with a view that has a face (a third view that disagrees may be
+    rejected from it; else the blob is left out, not kept under a label that fits nowhere or that
+    only another doubtful view vouches for) — also a blob whose own label no other view sees (1.25 m
+    off the origin, a faceless view took the right hand for the left for a third of a second while
+    the face-seeing view saw the right hand alone) — and a hand it makes lies within ``REACH_M`` of
+    the face (where the face is triangulated; where it is not, two rays can still meet by chance:
+    the held-out placement had one right hand 1.1 m behind the user).  Of several, the largest gain wins, then the smaller summed residual
+    (two rays that meet by chance along an epipolar line rarely meet as closely as two rays of one
+    point).
     Nothing changes while every view has a face, or none has.
     """
     seen = np.isfinite(px).all(axis=2)                                # (3, V)
