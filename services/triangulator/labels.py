@@ -181,14 +181,12 @@ def relabel_faceless_views(triangulator, px: np.ndarray, conf: np.ndarray,
     only by following the tracks, and those can rotate: the right-hand label on the head, the left
     on the right hand.  With two views there is no majority to say which of two disagreeing views is
     wrong; the one without a face is the one to doubt.  A permutation of its labels is taken when it
-    makes more labels triangulate and keeps every point the other views make without it; a blob it
-    moves must make a point with a view that has a face (a third view that disagrees may be
-    rejected from it; else the blob is left out, not kept under a label that fits nowhere or that
-    only another doubtful view vouches for) — also a blob whose own label no other view sees (1.25 m
-    off the origin, a faceless view took the right hand for the left for a third of a second while
-    the face-seeing view saw the right hand alone) — and a hand it makes lies within ``REACH_M`` of
-    the face (where the face is triangulated; where it is not, two rays can still meet by chance:
-    the held-out placement had one right hand 1.1 m behind the user).  Of several, the largest gain wins, then the smaller summed residual
+    makes more labels triangulate and keeps every point the other views make without it; it moves
+    only blobs whose label another view sees (a blob whose label no other view sees is evidence of
+    nothing), a blob it moves must then make a point with a view that has a face (a third view that
+    disagrees may be rejected from it; else the blob is left out, not kept under a label that fits
+    nowhere or that only another doubtful view vouches for), and a hand it makes lies within
+    ``REACH_M`` of the face.  Of several, the largest gain wins, then the smaller summed residual
     (two rays that meet by chance along an epipolar line rarely meet as closely as two rays of one
     point).
     Nothing changes while every view has a face, or none has.
@@ -204,16 +202,18 @@ def relabel_faceless_views(triangulator, px: np.ndarray, conf: np.ndarray,
         return sol, sol.present & (sol.used == s).all(axis=1)
 
     base_sol, base = agreed(px, conf)
-    if not (seen[:, faceless].any(axis=1) & ~base).any():
-        return px, conf, []                    # every label a faceless view reports is agreed on
+    if not ((seen.sum(axis=1) >= 2) & ~base).any():
+        return px, conf, []                    # every label two views see is agreed on
     changed = []
     with_face = seen[0].copy()                  # (V,) the views a moved blob must agree with
     for v in faceless:
         best, best_key = None, None
-        keep = base_sol.present & ~base_sol.used[:, v]      # the points made without it: those stay
+        # its blobs whose label another view sees, and the points made without it (those stay)
+        checkable = seen[:, v] & (seen.sum(axis=1) >= 2)
+        keep = base_sol.present & ~base_sol.used[:, v]
         for perm in PERMUTATIONS:                # label p of this view is really label perm[p]
             moving = [p for p in range(3) if seen[p, v] and perm[p] != p]
-            if not moving:
+            if not moving or not all(checkable[p] for p in moving):
                 continue
             trial_px, trial_conf = _permuted(px, conf, v, perm)
             sol, ok = agreed(trial_px, trial_conf)

@@ -232,22 +232,3 @@ def test_two_views_that_swap_hands_are_told_apart_by_where_the_hands_just_were()
                        stamp_ns=2_000_000_000)
     assert fresh.relabelled_views == 0
     assert np.linalg.norm(tri.points[1] - t[1]) > 0.1, "the swapped rays meet far from either hand"
-
-
-@pytest.mark.parametrize("rig_name", ["studio", "room3"])
-def test_a_faceless_view_that_takes_the_right_hand_for_the_left_gives_it_back(rig_name):
-    """1.25 m off the origin, 2 cameras (frames 269-278 of the CMU clip): the face-seeing view sees
-    the right hand alone, the faceless one reports that hand as its left and nothing else.  No
-    other view sees a left hand, but the blob meets the face-seeing view's right hand: it is the
-    right hand."""
-    rig = CameraRig.load(config_dir() / "cameras" / f"{rig_name}.yaml")
-    rig = CameraRig(rig.cameras[:2], "first two")
-    rng = np.random.default_rng(9)
-    core = EffectorsCore(rig)
-    edit = {"cam0": {"left_hand": None}, "cam1": {"face": None, "left_hand": "right_hand", "right_hand": None}}
-    for _ in range(10):
-        t = TRUTH + rng.normal(0.0, 0.05, TRUTH.shape)
-        tri = core.points(_views(rig, t, edit, rng))
-        assert np.linalg.norm(tri.points[2] - t[2]) < 0.05 and tri.used[2].all()   # two far views: depth noise
-        assert not np.isfinite(tri.points[1]).any()
-    assert core.relabelled_views == 10
