@@ -251,13 +251,15 @@ def relabel_by_prior(triangulator, px: np.ndarray, conf: np.ndarray, prior: np.n
     permuted.
 
     Two views that see the same two blobs under swapped labels are symmetric: either could be the
-    wrong one, the two-view checks above accept both, and with hands at one height the swapped rays
-    of a side-by-side pair even meet, far from either hand.  Where each label was last published
+    wrong one, and the two-view checks above accept both.  Where each label was last published
     (``prior`` (3, 3), NaN where not recent) says which: a permutation is taken when every blob it
     moves makes a point with another view within ``near_m`` of its new label's prior, and less than
     half as far from it as from any other label's (hands about to cross are near both; a blob moved
     to a label no other view sees is left out), it keeps every point that lay near its prior, and
     it makes more such points than before; of several, the most, then the smaller summed residual.
+    It runs only where a recent label two views see is missing: where the views' labels make a
+    point, even far from the prior, they are left alone (hands crossing in front of far cameras:
+    the prior itself may be the wrong one, and continuing it swapped tea's hands on the room rig).
     """
     seen = np.isfinite(px).all(axis=2)
     known = np.isfinite(prior).all(axis=1)
@@ -271,8 +273,8 @@ def relabel_by_prior(triangulator, px: np.ndarray, conf: np.ndarray, prior: np.n
 
     base = triangulator.solve(px, conf)
     base_near = near(base)
-    if not ((seen.sum(axis=1) >= 2) & known & ~base_near).any():
-        return px, conf, []                    # every recent label two views see continues
+    if not ((seen.sum(axis=1) >= 2) & known & ~base.present).any():
+        return px, conf, []                    # every recent label two views see is made
     changed = []
     for v in range(px.shape[1]):
         best, best_key = None, None

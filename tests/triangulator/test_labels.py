@@ -213,22 +213,22 @@ def test_a_faceless_view_is_not_relabelled_on_the_word_of_another_faceless_view(
 
 def test_two_views_that_swap_hands_are_told_apart_by_where_the_hands_just_were():
     """Two views, both with the face, and one of them swaps the hands (a crossing its tracker lost):
-    no majority and no face decides, but where each hand was a moment ago does: the swapped view
-    is corrected as long as the hands were seen recently.  Without that, the side-by-side pair's
-    swapped rays (hands at one height) meet far from either hand, and nothing can tell."""
+    no majority and no face decides, and the swapped rays meet nowhere (one hand raised), so the
+    hands are lost; where each hand was a moment ago says which view is wrong: it is corrected as
+    long as the hands were seen recently, and never without that."""
     rig = CameraRig.load(config_dir() / "cameras" / "studio.yaml")
     rng = np.random.default_rng(8)
     core = EffectorsCore(rig)
     t = TRUTH.copy()
+    t[1, 2] += 0.2                                                    # the left hand raised
+    swapped = {"cam1": {"left_hand": "right_hand", "right_hand": "left_hand"}}
     for k in range(30):
         t[1:] += rng.normal(0.0, 0.005, (2, 3))                       # hands moving about 15 cm/s
-        edit = {"cam1": {"left_hand": "right_hand", "right_hand": "left_hand"}} if k >= 10 else {}
-        body = core.step(_views(rig, t, edit, rng), {}, 1_000_000_000 + k * 33_000_000, ["cam0", "cam1"], [])
+        body = core.step(_views(rig, t, swapped if k >= 10 else {}, rng), {}, 1_000_000_000 + k * 33_000_000,
+                         ["cam0", "cam1"], [])
         for i, part in enumerate(("left_hand", "right_hand")):
             assert np.linalg.norm(np.subtract(body["points"][part]["position"], t[1 + i])) < 0.02, (k, part)
     assert core.relabelled_views == 20
     fresh = EffectorsCore(rig)              # the same swapped views with no recent hands: nothing to go by
-    tri = fresh.points(_views(rig, t, {"cam1": {"left_hand": "right_hand", "right_hand": "left_hand"}}, rng),
-                       stamp_ns=2_000_000_000)
-    assert fresh.relabelled_views == 0
-    assert np.linalg.norm(tri.points[1] - t[1]) > 0.1, "the swapped rays meet far from either hand"
+    tri = fresh.points(_views(rig, t, swapped, rng), stamp_ns=2_000_000_000)
+    assert fresh.relabelled_views == 0 and not np.isfinite(tri.points[1:]).any()
