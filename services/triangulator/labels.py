@@ -70,10 +70,10 @@ def agree_labels(triangulator, cameras, px: np.ndarray, conf: np.ndarray, max_px
     if (whole.used == seen).all() and np.nan_to_num(fits, nan=np.inf).max() <= 0.5 * max_px:
         return px, conf, []          # every view agrees with all the others: nothing to permute
     px, conf = px.copy(), conf.copy()
-    changed = []
+    changed, pairs = [], {}          # pairs: the two-view residuals computed so far
     while True:                      # the best-checked correction first: it gives the others a point
         found = [(c[0], v, c[1], c[2]) for v in range(V) if v not in changed and seen[:, v].any()
-                 and (c := _best_permutation(triangulator, cameras, px, conf, seen, v, max_px, ratio))]
+                 and (c := _best_permutation(triangulator, cameras, px, conf, seen, v, max_px, ratio, pairs))]
         if not found:
             break
         _, v, perm, left_out = max(found, key=lambda f: f[0])
@@ -83,7 +83,7 @@ def agree_labels(triangulator, cameras, px: np.ndarray, conf: np.ndarray, max_px
     return px, conf, changed
 
 
-def _best_permutation(triangulator, cameras, px, conf, seen, v, max_px, ratio):
+def _best_permutation(triangulator, cameras, px, conf, seen, v, max_px, ratio, pairs):
     """``(rank, perm, labels left out)`` of the best permutation of view ``v``'s labels against the
     other views (see :func:`agree_labels`), or None when none is clearly better than its own."""
     others = px.copy()
@@ -96,7 +96,7 @@ def _best_permutation(triangulator, cameras, px, conf, seen, v, max_px, ratio):
     for p in np.flatnonzero(seen[:, v]):
         partners = [w for w in np.flatnonzero(seen[p]) if w != v]
         own[p] = err[p, p] if not np.isnan(err[p, p]) else \
-            min((_pair_residual(triangulator, px, conf, v, p, w, p) for w in partners), default=np.nan)
+            min((_pair_residual(triangulator, px, conf, v, p, w, p, pairs) for w in partners), default=np.nan)
     if not np.isfinite(own).any() or np.nanmax(own) <= 0.5 * max_px:
         return None
     best = None
@@ -104,7 +104,7 @@ def _best_permutation(triangulator, cameras, px, conf, seen, v, max_px, ratio):
         moved = [p for p in range(3) if seen[p, v] and perm[p] != p]
         if not moved or any(err[p, p] <= max_px for p in moved):
             continue                 # a blob that fits the others' point for its own label stays
-        checked = _checked_errors(triangulator, px, conf, seen, v, err, moved, perm, max_px)
+        checked = _checked_errors(triangulator, px, conf, seen, v, err, moved, perm, max_px, pairs)
         if checked is None:
             continue
         e, left_out = checked
@@ -136,8 +136,8 @@ def _permuted(px: np.ndarray, conf: np.ndarray, v: int, perm, drop=()) -> tuple[
 
 
 def _checked_errors(triangulator, px: np.ndarray, conf: np.ndarray, seen: np.ndarray, v: int,
-                    err: np.ndarray, moved: list[int], perm,
-                    max_px: float) -> tuple[dict[int, float], list[int]] | None:
+                    err: np.ndarray, moved: list[int], perm, max_px: float,
+                    pairs: dict) -> tuple[dict[int, float], list[int]] | None:
     """``({moved label: its error under its new label, px}, [labels left out])`` for view ``v``'s
     labels ``moved`` by ``perm``: against the other views' point (``err``) where they have one; else
     the two-view residual with the other view that sees the new label (of several, which disagree,
@@ -153,16 +153,25 @@ def _checked_errors(triangulator, px: np.ndarray, conf: np.ndarray, seen: np.nda
         if not partners:
             left_out.append(p)
             continue
-        meets = [_pair_residual(triangulator, px, conf, v, p, w, q) for w in partners]
+        meets = [_pair_residual(triangulator, px, conf, v, p, w, q, pairs) for w in partners]
         if len(partners) > 1 and sum(m <= max_px for m in meets) != 1:
             return None                      # the others disagree, and this blob sides with none or all
         errors[p] = min(meets)
     return errors, left_out
 
 
-def _pair_residual(triangulator, px: np.ndarray, conf: np.ndarray, v: int, p: int, w: int, q: int) -> float:
+def _pair_residual(triangulator, px: np.ndarray, conf: np.ndarray, v: int, p: int, w: int, q: int,
+                   pairs: dict) -> float:
     """Two-view residual (px) of view ``v``'s label-``p`` blob with view ``w``'s label-``q`` blob
-    (inf when the rays do not make a point in front of both)."""
+    (inf when the rays do not make a point in front of both); ``pairs`` keeps what was computed
+    (keyed by the two blobs themselves: a permuted view's blobs make new keys)."""
+    key = (v, w, q, px[p, v].tobytes(), px[q, w].tobytes(), conf[p, v], conf[q, w])
+    if key not in pairs:
+        pairs[key] = _two_view_residual(triangulator, px, conf, v, p, w, q)
+    return pairs[key]
+
+
+def _two_view_residual(triangulator, px, conf, v, p, w, q) -> float:
     pair = np.full_like(px, np.nan)
     pair[q, v], pair[q, w] = px[p, v], px[q, w]
     pair_conf = np.zeros_like(conf)
