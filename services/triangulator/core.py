@@ -137,11 +137,13 @@ class EffectorsCore:
             age_s = (stamp_ns - self._last_t) * 1e-9
             fresh = (age_s > 0) & (age_s <= PRIOR_MAX_AGE_S)          # NaN (never published): not fresh
             prior = np.where(fresh[:, None], self._last, np.nan) if fresh.any() else None
-        if self.agree and prior is not None:
-            px, conf, changed = relabel_by_prior(self.triangulator, px, conf, prior)
-            self.relabelled_views += len(changed)
-            guesses[:, changed] = False
         tri = self.triangulator.solve(px, conf, prior=prior)
+        if self.agree and prior is not None:
+            px, conf, changed = relabel_by_prior(self.triangulator, px, conf, prior, base=tri)
+            if changed:
+                self.relabelled_views += len(changed)
+                guesses[:, changed] = False
+                tri = self.triangulator.solve(px, conf, prior=prior)
         if self.guess_max_px > 0 and guesses.any():
             self._fill_from_guesses(tri, px, conf, px_all, conf_all, guesses)
         return tri

@@ -254,7 +254,7 @@ def relabel_faceless_views(triangulator, px: np.ndarray, conf: np.ndarray,
 
 
 def relabel_by_prior(triangulator, px: np.ndarray, conf: np.ndarray, prior: np.ndarray,
-                     near_m: float = PRIOR_NEAR_M) -> tuple[np.ndarray, np.ndarray, list[int]]:
+                     near_m: float = PRIOR_NEAR_M, base=None) -> tuple[np.ndarray, np.ndarray, list[int]]:
     """``(px, conf, relabelled views)``: where views disagree and neither a majority nor the face
     decided, a view whose permuted labels make points where those labels were a moment ago is
     permuted.
@@ -269,6 +269,7 @@ def relabel_by_prior(triangulator, px: np.ndarray, conf: np.ndarray, prior: np.n
     It runs only where a recent label two views see is missing: where the views' labels make a
     point, even far from the prior, they are left alone (hands crossing in front of far cameras:
     the prior itself may be the wrong one, and continuing it swapped tea's hands on the room rig).
+    ``base``: the solve of ``px`` already made (else it is made here).
     """
     seen = np.isfinite(px).all(axis=2)
     known = np.isfinite(prior).all(axis=1)
@@ -280,7 +281,7 @@ def relabel_by_prior(triangulator, px: np.ndarray, conf: np.ndarray, prior: np.n
         others = np.where(np.eye(3, dtype=bool), np.inf, d).min(axis=1)
         return sol.present & known & (own <= near_m) & (2.0 * own < others)
 
-    base = triangulator.solve(px, conf)
+    base = triangulator.solve(px, conf) if base is None else base
     base_near = near(base)
     if not ((seen.sum(axis=1) >= 2) & known & ~base.present).any():
         return px, conf, []                    # every recent label two views see is made
