@@ -147,13 +147,15 @@ def test_a_publisher_without_the_service_key_cannot_inject(tmp_path):
     assert got == 0
 
 
-def _node(**kw) -> Node:
-    return Node(service="t", instance="t", status_endpoint="tcp://127.0.0.1:17692", heartbeat_s=0.2,
+def _node(status_port: int, **kw) -> Node:
+    """A node of its own status port per test: a closed socket's port can stay bound for a moment
+    (ZeroMQ closes it in its I/O thread), so the next test binding the same port may find it taken."""
+    return Node(service="t", instance="t", status_endpoint=f"tcp://127.0.0.1:{status_port}", heartbeat_s=0.2,
                 install_signals=False, **kw)
 
 
 def test_an_oversized_message_is_not_sent_and_counted(plain_bus):
-    node = _node(outputs={"big": ("tcp://127.0.0.1:17630", 100)}, inputs={})
+    node = _node(17692, outputs={"big": ("tcp://127.0.0.1:17630", 100)}, inputs={})
     sub = bus.Subscriber(["tcp://127.0.0.1:17630"], ["big"])
     try:
         time.sleep(0.3)  # slow joiner
@@ -175,7 +177,7 @@ def test_a_foreign_oversized_message_is_refused_counted_and_the_stream_resumes(p
     ctx = zmq.Context()
     pub = ctx.socket(zmq.PUB)
     pub.bind("tcp://127.0.0.1:17640")
-    node = _node(outputs={}, inputs={"ticks": (["tcp://127.0.0.1:17640"], "queue")})
+    node = _node(17693, outputs={}, inputs={"ticks": (["tcp://127.0.0.1:17640"], "queue")})
     stop = threading.Event()
 
     def send():
