@@ -65,6 +65,12 @@ def parse_blobs(body: Mapping, rig: CameraRig) -> tuple[str, np.ndarray, np.ndar
     return cam, px, conf
 
 
+def _take_point(dst, p: int, src, k: int) -> None:
+    """Point ``p`` of the triangulation ``dst`` becomes point ``k`` of ``src`` (in place)."""
+    for name in ("points", "residual_px", "view_residual_px", "used", "rejected", "confidence"):
+        getattr(dst, name)[p] = getattr(src, name)[k]
+
+
 def _vec(a) -> list[float]:
     return [float(v) for v in a]
 
@@ -88,6 +94,10 @@ class EffectorsCore:
         guess_max_px: a hidden hand's prediction (a report under ``min_blob_confidence``) fills a
             point the measured blobs leave missing, when it meets a measured ray within this many
             pixels (``points_from_guesses``); 0: never.
+
+    With a motion gate, a point of a relabelled group that is missing or breaks its part's motion
+    is replaced by the one the views as labelled make where that one continues the motion
+    (``points_as_labelled``).
     """
 
     def __init__(self, rig: CameraRig, max_reprojection_px: float = 3.0,
@@ -103,6 +113,8 @@ class EffectorsCore:
         self.min_conf = float(min_blob_confidence)
         self.guess_max_px = float(guess_max_px)
         self.points_from_guesses = 0
+        self.points_as_labelled = 0
+        self._as_labelled = None     # (px, conf, prior) of the last group, when views were relabelled
         self.rejected_views = 0
         self.agree = bool(agree_labels)
         self.relabelled_views = 0
@@ -121,6 +133,7 @@ class EffectorsCore:
         guesses = np.isfinite(px).all(axis=2) & (conf > 0) & (conf < self.min_conf)   # (3, V)
         px_all, conf_all = px.copy(), conf.copy()
         px[conf < self.min_conf] = np.nan
+        as_labelled = (px.copy(), conf.copy())
         relabelled = []
         if self.agree and len(self.names) >= 3:
             px, conf, changed = agree_labels(self.triangulator, list(self.rig), px, conf,
@@ -146,7 +159,23 @@ class EffectorsCore:
                 tri = self.triangulator.solve(px, conf, prior=prior)
         if self.guess_max_px > 0 and guesses.any():
             self._fill_from_guesses(tri, px, conf, px_all, conf_all, guesses)
+        self._as_labelled = (*as_labelled, prior) if relabelled else None
         return tri
+
+    def _keep_motion(self, tri, t_s: float) -> None:
+        """Where a relabelled group's point is missing or breaks its part's motion and the views as
+        the trackers labelled them give one that continues it, that one is taken (``tri`` updated in
+        place; counted in ``points_as_labelled``): a correction two wrong views outvoted the right one
+        into shows as a jump."""
+        keeps = self.gate.continues(t_s, tri.points)
+        if keeps.all():
+            return
+        px, conf, prior = self._as_labelled
+        alt = self.triangulator.solve(px, conf, prior=prior)
+        take = ~keeps & alt.present & self.gate.continues(t_s, alt.points)
+        for p in np.flatnonzero(take):
+            _take_point(tri, p, alt, p)
+            self.points_as_labelled += 1
 
     def _fill_from_guesses(self, tri, px, conf, px_all, conf_all, guesses) -> None:
         """Points the measured blobs leave missing, made with a hidden hand's prediction (a report
@@ -162,8 +191,7 @@ class EffectorsCore:
             measured = trial.used[k] & ~guesses[p]
             if not (trial.present[k] and measured.any() and trial.residual_px[k] <= self.guess_max_px):
                 continue
-            for name in ("points", "residual_px", "view_residual_px", "used", "rejected", "confidence"):
-                getattr(tri, name)[p] = getattr(trial, name)[k]
+            _take_point(tri, p, trial, k)
             self.points_from_guesses += 1
 
     def step(self, blobs: Mapping[str, tuple[np.ndarray, np.ndarray]],
@@ -177,6 +205,8 @@ class EffectorsCore:
             stamp_ns: the group's capture time (for the smoothing's clock).
         """
         tri = self.points(blobs, stamp_ns)
+        if self.gate is not None and self._as_labelled is not None:
+            self._keep_motion(tri, stamp_ns * 1e-9)
         self.rejected_views += int(tri.rejected.sum())
         positions = tri.points
         present = tri.present

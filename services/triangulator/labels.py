@@ -266,9 +266,10 @@ def relabel_by_prior(triangulator, px: np.ndarray, conf: np.ndarray, prior: np.n
     half as far from it as from any other label's (hands about to cross are near both; a blob moved
     to a label no other view sees is left out), it keeps every point that lay near its prior, and
     it makes more such points than before; of several, the most, then the smaller summed residual.
-    It runs only where a recent label two views see is missing: where the views' labels make a
-    point, even far from the prior, they are left alone (hands crossing in front of far cameras:
-    the prior itself may be the wrong one, and continuing it swapped tea's hands on the room rig).
+    It runs only where a recent label is missing (two views see it but disagree, or one view has
+    it and another may have its blob under another label): where the views' labels make a point,
+    even far from the prior, they are left alone (hands crossing in front of far cameras: the prior
+    itself may be the wrong one, and continuing it swapped tea's hands on the room rig).
     ``base``: the solve of ``px`` already made (else it is made here).
     """
     seen = np.isfinite(px).all(axis=2)
@@ -283,8 +284,8 @@ def relabel_by_prior(triangulator, px: np.ndarray, conf: np.ndarray, prior: np.n
 
     base = triangulator.solve(px, conf) if base is None else base
     base_near = near(base)
-    if not ((seen.sum(axis=1) >= 2) & known & ~base.present).any():
-        return px, conf, []                    # every recent label two views see is made
+    if not (known & ~base.present).any():
+        return px, conf, []                    # every recent label is made
     changed = []
     for v in range(px.shape[1]):
         best, best_key = None, None

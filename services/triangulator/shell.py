@@ -106,7 +106,7 @@ def report_counters(node, core: EffectorsCore, joiner: ViewJoiner, seen: dict) -
     """Gauges of the joiner and the gate; counts of rejected and relabelled views since last time."""
     for name, value in joiner.counters.items():
         node.gauge(f"join.{name}", value)
-    for name in ("rejected_views", "relabelled_views", "points_from_guesses"):
+    for name in ("rejected_views", "relabelled_views", "points_from_guesses", "points_as_labelled"):
         value = getattr(core, name)
         if value != seen.get(name, 0):
             node.count(name, value - seen.get(name, 0))

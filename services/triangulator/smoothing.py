@@ -149,10 +149,9 @@ class MotionGate:
         self.strikes = np.zeros(n_points, dtype=int)
         self.rejected = 0
 
-    def __call__(self, t_s: float, points: np.ndarray) -> np.ndarray:
-        """(P,) bool: which of the (P, 3) points (NaN = missing) pass; updates the state."""
-        points = np.asarray(points, dtype=np.float64)
-        present = np.isfinite(points).all(axis=1)
+    def _near(self, t_s: float, points: np.ndarray):
+        """``(fresh, near)``, each (P,) bool: which points have no prediction to judge them by (never
+        seen, or after a gap), and which lie within reach of their prediction."""
         dt = t_s - self.t
         fresh = ~np.isfinite(self.p).all(axis=1) | ~(dt > 0) | (dt > self.max_gap_s)
         v = np.where(np.isfinite(self.v), self.v, 0.0)
@@ -160,6 +159,21 @@ class MotionGate:
         with np.errstate(invalid="ignore"):
             off = np.linalg.norm(points - pred, axis=1)
             near = off <= self.slack + self.a_max * dt ** 2 * np.where(np.isfinite(self.v).all(axis=1), 1, 4)
+        return fresh, near
+
+    def continues(self, t_s: float, points: np.ndarray) -> np.ndarray:
+        """(P,) bool: which of the (P, 3) points lie within reach of their part's motion so far
+        (False where missing or with nothing to judge by); the state is not changed."""
+        points = np.asarray(points, dtype=np.float64)
+        fresh, near = self._near(t_s, points)
+        return np.isfinite(points).all(axis=1) & ~fresh & near
+
+    def __call__(self, t_s: float, points: np.ndarray) -> np.ndarray:
+        """(P,) bool: which of the (P, 3) points (NaN = missing) pass; updates the state."""
+        points = np.asarray(points, dtype=np.float64)
+        present = np.isfinite(points).all(axis=1)
+        dt = t_s - self.t
+        fresh, near = self._near(t_s, points)
         accept = present & (fresh | near | (self.strikes + 1 >= self.relock))
         reject = present & ~accept
         restart = fresh | (accept & ~near)     # relocked: the last accepted point may be the wrong one

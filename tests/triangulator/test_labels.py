@@ -65,14 +65,14 @@ def test_three_views_two_cameras_plus_one_adding_a_camera_never_hurts():
     assert (three <= two + 0.001).all()
 
 
-def _views(rig, truth, edit, rng):
+def _views(rig, truth, edit, rng, noise_px=0.5):
     """{camera: (pixels (3, 2), confidence (3,))} of ``truth`` (3, 3) with 0.5 px of noise (about
     1 cm in 3D from two of the room rig's far views), after ``edit[camera]`` (label -> the truth
     label whose pixel it reports, or None: not reported)."""
     names = {"face": 0, "left_hand": 1, "right_hand": 2}
     blobs = {}
     for cam in rig:
-        true_px = cam.project(truth) + rng.normal(0.0, 0.5, (3, 2))
+        true_px = cam.project(truth) + rng.normal(0.0, noise_px, (3, 2))
         px, conf = true_px.copy(), np.full(3, 0.9)
         for label, source in edit.get(cam.name, {}).items():
             k = names[label]
@@ -232,3 +232,57 @@ def test_two_views_that_swap_hands_are_told_apart_by_where_the_hands_just_were()
     fresh = EffectorsCore(rig)              # the same swapped views with no recent hands: nothing to go by
     tri = fresh.points(_views(rig, t, swapped, rng), stamp_ns=2_000_000_000)
     assert fresh.relabelled_views == 0 and not np.isfinite(tri.points[1:]).any()
+
+
+def test_a_hand_one_view_has_under_the_other_label_continues_where_it_was_a_moment_ago():
+    """Both views see the face; the left hand is hidden from cam0 and cam1's tracker reports the
+    right hand under the left-hand label (its right-hand track lost).  No label is seen by two views,
+    so no check can move it; where the right hand was a moment ago says the blob is the right hand:
+    it is made from both views in every frame while it was seen recently, never without that."""
+    rig = CameraRig.load(config_dir() / "cameras" / "studio.yaml")
+    edit = {"cam0": {"left_hand": None}, "cam1": {"left_hand": "right_hand", "right_hand": None}}
+    for lead in (10, 0):
+        rng = np.random.default_rng(8)
+        core = EffectorsCore(rig, motion_gate={})
+        t = TRUTH.copy()
+        t[1, 2] += 0.2                                                # the left hand raised
+        both = 0
+        for k in range(lead + 20):
+            t[1:] += rng.normal(0.0, 0.005, (2, 3))                   # hands moving about 15 cm/s
+            body = core.step(_views(rig, t, edit if k >= lead else {}, rng), {}, 1_000_000_000 + k * 33_000_000,
+                             ["cam0", "cam1"], [])
+            if k < lead:
+                continue
+            assert body["points"]["left_hand"] is None, "cam1's blob is never kept as the left hand"
+            right = body["points"]["right_hand"]
+            if right is not None:
+                assert np.linalg.norm(np.subtract(right["position"], t[2])) < 0.02
+                both += right["views"] == ["cam0", "cam1"]
+        assert both == (20 if lead else 0), lead
+        assert core.relabelled_views == (20 if lead else 0)
+
+
+def test_a_correction_that_breaks_the_motion_gives_way_to_the_views_as_labelled():
+    """Three views: cam1's face track slid onto the right hand passing in front of the face, and
+    cam2 lost the face while its right-hand track took the head.  The label check, outvoted,
+    corrects cam0's right hand away, and the right hand it makes jumps; the views as their trackers
+    labelled them make the right hand where it was moving: that point is taken (counted), and only
+    with a motion gate to say what continues."""
+    rig = CameraRig.load(config_dir() / "cameras" / "room3.yaml")
+    edit = {"cam1": {"face": "right_hand"}, "cam2": {"face": None, "right_hand": "face"}}
+    for gate in ({}, None):
+        rng = np.random.default_rng(3)
+        core = EffectorsCore(rig, motion_gate=gate)
+        t = TRUTH.copy()
+        right = 0
+        for k in range(20):
+            t[1:] += rng.normal(0.0, 0.005, (2, 3))
+            body = core.step(_views(rig, t, edit if k >= 10 else {}, rng), {}, 1_000_000_000 + k * 33_000_000,
+                             rig.names, [])
+            point = body["points"]["right_hand"]
+            if k >= 10 and point is not None:
+                right += np.linalg.norm(np.subtract(point["position"], t[2])) < 0.02
+        if gate is not None:
+            assert right == 10 and core.points_as_labelled == 10
+        else:
+            assert right == 0 and core.points_as_labelled == 0

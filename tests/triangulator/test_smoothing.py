@@ -57,6 +57,21 @@ def test_motion_gate_rejects_jumps_and_relocks():
     assert g.rejected == 3
 
 
+def test_motion_gate_says_what_continues_without_changing_its_state():
+    """``continues``: the question the triangulator asks of an alternative point before taking it."""
+    from kagami.triangulator.smoothing import MotionGate
+    g = MotionGate(2)
+    dt = 1 / 30
+    assert not g.continues(0.0, np.zeros((2, 3))).any(), "nothing to judge by yet"
+    for k in range(3):
+        g(k * dt, np.array([[0.6 * k * dt, 0, 1.0], [np.nan] * 3]))
+    near, far = [0.6 * 3 * dt, 0, 1.0], [0.6 * 3 * dt + 0.3, 0, 1.0]
+    np.testing.assert_array_equal(g.continues(3 * dt, np.array([near, near])), [True, False])
+    np.testing.assert_array_equal(g.continues(3 * dt, np.array([far, [np.nan] * 3])), [False, False])
+    assert g.rejected == 0 and g.strikes.tolist() == [0, 0]
+    assert g(3 * dt, np.array([near, [np.nan] * 3]))[0], "the state is the one before the questions"
+
+
 def test_a_point_relocked_after_a_wrong_one_is_not_extrapolated_from_it():
     """CMU clip, 3 cameras: after the hand was missing for 3 frames, two views agreed on a wrong
     point (on the face, 0.7 m away), which the gate let through (after a gap a hand may have gone
