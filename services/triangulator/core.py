@@ -93,7 +93,8 @@ class EffectorsCore:
             one: :mod:`kagami.triangulator.labels`; ``relabelled_views``).
         guess_max_px: a hidden hand's prediction (a report under ``min_blob_confidence``) fills a
             point the measured blobs leave missing, when it meets a measured ray within this many
-            pixels (``points_from_guesses``); 0: never.
+            pixels, or within ``max_reprojection_px`` where the motion gate says the point continues
+            its part's motion (``points_from_guesses``); 0: never.
 
     With a motion gate, a point of a relabelled group that is missing or breaks its part's motion
     is replaced by the one the views as labelled make where that one continues the motion
@@ -158,7 +159,7 @@ class EffectorsCore:
                 guesses[:, changed] = False
                 tri = self.triangulator.solve(px, conf, prior=prior)
         if self.guess_max_px > 0 and guesses.any():
-            self._fill_from_guesses(tri, px, conf, px_all, conf_all, guesses)
+            self._fill_from_guesses(tri, px, conf, px_all, conf_all, guesses, stamp_ns)
         self._as_labelled = (*as_labelled, prior) if relabelled else None
         return tri
 
@@ -177,10 +178,21 @@ class EffectorsCore:
             _take_point(tri, p, alt, p)
             self.points_as_labelled += 1
 
-    def _fill_from_guesses(self, tri, px, conf, px_all, conf_all, guesses) -> None:
+    def _continues(self, p: int, point: np.ndarray, residual_px: float, stamp_ns: int | None) -> bool:
+        """Whether a guess-filled ``point`` (3,) of part ``p`` meets the rays within what a measured
+        point may (``max_reprojection_px``) and the motion gate says it continues the part's motion."""
+        if self.gate is None or stamp_ns is None or not residual_px <= self.triangulator.max_reprojection_px:
+            return False
+        points = np.full((len(PARTS), 3), np.nan)
+        points[p] = point
+        return bool(self.gate.continues(stamp_ns * 1e-9, points)[p])
+
+    def _fill_from_guesses(self, tri, px, conf, px_all, conf_all, guesses, stamp_ns=None) -> None:
         """Points the measured blobs leave missing, made with a hidden hand's prediction (a report
         under ``min_blob_confidence``: ``guesses`` (3, V)) where it meets at least one measured ray
-        within ``guess_max_px``; ``tri`` is updated in place, counted in ``points_from_guesses``."""
+        within ``guess_max_px``, or within ``max_reprojection_px`` where the motion gate says the
+        point continues its part's motion (a hand whose blob a far camera loses every third frame);
+        ``tri`` is updated in place, counted in ``points_from_guesses``."""
         rows = [p for p in range(len(PARTS)) if not tri.present[p] and guesses[p].any()
                 and np.isfinite(px[p]).all(axis=1).any()]
         if not rows:
@@ -189,7 +201,10 @@ class EffectorsCore:
         trial = self.triangulator.solve(trial_px, np.where(guesses[rows], conf_all[rows], conf[rows]))
         for k, p in enumerate(rows):
             measured = trial.used[k] & ~guesses[p]
-            if not (trial.present[k] and measured.any() and trial.residual_px[k] <= self.guess_max_px):
+            if not (trial.present[k] and measured.any()):
+                continue
+            close = trial.residual_px[k] <= self.guess_max_px
+            if not (close or self._continues(p, trial.points[k], trial.residual_px[k], stamp_ns)):
                 continue
             _take_point(tri, p, trial, k)
             self.points_from_guesses += 1

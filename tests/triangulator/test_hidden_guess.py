@@ -43,3 +43,27 @@ def test_guesses_can_be_switched_off_and_a_zero_confidence_is_no_guess():
     assert not np.isfinite(EffectorsCore(RIG, guess_max_px=0).points(_blobs(0.3)).points[1]).any()
     assert not np.isfinite(EffectorsCore(RIG).points(_blobs(0.3, guess_conf=0.0)).points[1]).any()
     assert Options().guess_max_px == 1.0
+
+
+def test_a_prediction_further_off_fills_the_hand_only_where_the_motion_gate_says_it_continues():
+    """A far camera loses a fast hand's blob every third frame and its prediction drifts a few
+    pixels: with a motion gate the hand is filled from it as far off as a measured ray may be (3 px),
+    where the point continues the hand's motion; without a gate, or where it jumps, it stays missing."""
+    for gate, jump, filled in (({}, 0.0, True), (None, 0.0, False), ({}, 0.3, False)):
+        core = EffectorsCore(RIG, motion_gate=gate)
+        for k in range(5):                                  # the hand seen, still, by both views
+            core.step(_blobs(0.0, guess_conf=0.9), {}, k * 33_000_000, RIG.names, [])
+        assert core.points_from_guesses == 0
+        blobs = _blobs(3.0)
+        if jump:                                            # both views' left hand 30 cm to the side
+            moved = TRUTH.copy()
+            moved[1, 0] += jump
+            for cam in RIG:
+                px = cam.project(moved)[1] + ([0.0, 3.0] if cam.name == "cam1" else 0.0)
+                blobs[cam.name][0][1] = px
+        body = core.step(blobs, {}, 5 * 33_000_000, RIG.names, [])
+        point = body["points"]["left_hand"]
+        assert (point is not None) == filled and core.points_from_guesses == int(filled), (gate, jump)
+        if filled:
+            assert np.linalg.norm(np.subtract(point["position"], TRUTH[1])) < 0.02
+            assert 1.0 < point["residual_px"] <= 3.0
