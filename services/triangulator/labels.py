@@ -29,6 +29,7 @@ Shapes: ``P`` = 3 labels (face, left_hand, right_hand), ``V`` views; pixels (P, 
 """
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import numpy as np
@@ -121,6 +122,12 @@ def _best_permutation(triangulator, cameras, px, conf, seen, v, max_px, ratio, p
         if best is None or rank > best[0]:
             best = (rank, perm, left_out)
     return best
+
+
+def _rows(sol, rows: slice):
+    """The points ``rows`` of a :class:`~kagami.triangulator.triangulate.Triangulation` (trials
+    solved together, one call for all)."""
+    return dataclasses.replace(sol, **{f.name: getattr(sol, f.name)[rows] for f in dataclasses.fields(sol)})
 
 
 def _permuted(px: np.ndarray, conf: np.ndarray, v: int, perm, drop=()) -> tuple[np.ndarray, np.ndarray]:
@@ -288,7 +295,7 @@ def relabel_by_prior(triangulator, px: np.ndarray, conf: np.ndarray, prior: np.n
         return px, conf, []                    # every recent label is made
     changed = []
     for v in range(px.shape[1]):
-        best, best_key = None, None
+        trials = []                             # (perm, moved blobs, left out, pixels, confidences)
         for perm in PERMUTATIONS:               # label p of this view is really label perm[p]
             moving = [p for p in range(3) if seen[p, v] and perm[p] != p]
             if not moving:
@@ -296,8 +303,13 @@ def relabel_by_prior(triangulator, px: np.ndarray, conf: np.ndarray, prior: np.n
             alone = [p for p in moving if not (seen[perm[p]] & (np.arange(px.shape[1]) != v)).any()]
             if len(alone) == len(moving):
                 continue                         # nothing it moves could be checked
-            trial_px, trial_conf = _permuted(px, conf, v, perm, drop=alone)
-            sol = triangulator.solve(trial_px, trial_conf)
+            trials.append((perm, moving, alone, *_permuted(px, conf, v, perm, drop=alone)))
+        if not trials:
+            continue
+        solved = triangulator.solve(np.concatenate([t[3] for t in trials]), np.concatenate([t[4] for t in trials]))
+        best, best_key = None, None
+        for k, (perm, moving, alone, trial_px, trial_conf) in enumerate(trials):
+            sol = _rows(solved, slice(3 * k, 3 * k + 3))
             ok = near(sol)
             if not all(ok[perm[p]] and sol.used[perm[p], v] for p in moving if p not in alone):
                 continue
