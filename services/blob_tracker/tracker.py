@@ -44,6 +44,7 @@ log = logging.getLogger(__name__)
 LABELS = EFFECTORS
 FACE, LEFT, RIGHT = 0, 1, 2
 INF = 1e9
+FACE_UNPLACED_FRAMES = 2   # a face track a merge cannot place this many frames in a row is dropped
 
 
 @dataclasses.dataclass
@@ -303,6 +304,7 @@ class LabelTracker:
         self.assigned = [int(x) for x in choice]
         out = {}
         groups: dict[int, list[int]] = {}
+        was_missing = [tr.missing for tr in self.tracks]
         for t, tr in enumerate(self.tracks):
             k = int(choice[t])
             if k < 0:
@@ -350,6 +352,12 @@ class LabelTracker:
             tr.frames_tracked += 1
         for k, members in groups.items():
             out.update(resolve(self.tracks, members, seg, seg.candidates[k], gray.get()))
+            face = self.tracks[FACE]
+            if FACE in members and out.get(face.label) is None:
+                # a face no merge can place is not seen (turned away from this view, only a hand's
+                # blob left near it): missing, and dropped once unplaced twice in a row, instead of
+                # living on by sharing the hands' blobs and taking their reports down to guesses
+                face.missing = self.lost_after + 1 if face.hidden >= FACE_UNPLACED_FRAMES else was_missing[FACE] + 1
         if self._crossed_too_long():
             self.swap_hands()
             out["left_hand"], out["right_hand"] = out["right_hand"], out["left_hand"]
