@@ -5,6 +5,8 @@ late performer, or a video folder (a lossy replay), and prints per label the sha
 where the truth is visible in two views that the effector is reported, label accuracy, 3D RMS and
 the frames until the first reported face, beside the same figures for the scripted scenes
 (``--scenario``, default tea) on the same rig over the same number of frames, measured in the same run.
+With three cameras or more, each run also shows its figures over the frames the first two cameras
+both see (the frames ``--n-cameras 2`` counts): adding a camera compared on the same frames.
 """
 from __future__ import annotations
 
@@ -31,15 +33,17 @@ def chain_rig(spec: str, n: int | None) -> CameraRig:
     return rig
 
 
-def _line(name: str, st, out) -> list[str]:
+def _line(name: str, st, out, goals: bool = True) -> list[str]:
     missed = []
     for lab in EFFECTORS:
         share, acc, rms = st.share(lab), st.label_acc(lab), st.rms_cm(lab)
         print(f"{name:<28} {lab:<11} {st.visible2[lab]:>6} {100 * share:>9.1f} {100 * acc:>8.2f} "
               f"{rms:>7.2f} {st.rms_cm(lab, True):>8.2f}", file=out)
-        if st.visible2[lab] and not (share >= GOALS["reported"] and acc >= GOALS["label"]
-                                     and rms <= GOALS["rms_cm"]):
+        if goals and st.visible2[lab] and not (share >= GOALS["reported"] and acc >= GOALS["label"]
+                                               and rms <= GOALS["rms_cm"]):
             missed.append(f"{name}/{lab}")
+    if not goals:
+        return missed
     delay = st.face_delay
     print(f"{name:<28} first face {delay if delay is not None else 'never'} frames after it is "
           f"visible in two views (frame {st.first_face_visible}); {st.frames} frames", file=out)
@@ -77,6 +81,8 @@ def main(args, out) -> int:
         t0 = time.perf_counter()
         st = run_chain(src, r, frames=range(min(n_max, src.n_frames)), options=options)
         missed += _line(name, st, out)
+        if st.pair is not None:        # the frames a run with only the first two cameras counts
+            _line(f"  frames {'+'.join(r.names[:2])} see", st.pair, out, goals=False)
         print(f"{name:<28} {time.perf_counter() - t0:.0f} s", file=out)
     print("goals met" if not missed else f"goals missed: {', '.join(missed)}", file=out)
     return 1 if missed and args.check else 0

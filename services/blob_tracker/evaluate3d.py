@@ -12,6 +12,11 @@ label it counts, over the frames where the truth is visible in at least two view
 - **3D RMS**: centimetres, over the reported, correctly labelled frames (and over all reported);
 - **first face**: frames from the first frame where the face is visible in two views to the first
   reported face.
+
+With three cameras or more the same figures are also kept over the frames where the truth is
+visible in the first two cameras (:attr:`ChainStats.pair`): the frames a two-camera run of those
+two counts, so that adding cameras can be compared on the same frames (over "two views of any",
+the third camera adds frames only it and one other see, which are the hard ones).
 """
 from __future__ import annotations
 
@@ -37,6 +42,14 @@ class ChainStats:
     first_face_visible: int | None = None
     first_face_reported: int | None = None
     frames: int = 0
+    pair: "ChainStats | None" = None     # the same over the frames the first two cameras both see
+
+    @classmethod
+    def empty(cls) -> "ChainStats":
+        """No frame scored yet."""
+        counts = ({lab: 0 for lab in EFFECTORS} for _ in range(3))
+        errors = ({lab: [] for lab in EFFECTORS} for _ in range(2))
+        return cls(*counts, *errors)
 
     def share(self, lab: str) -> float:
         return self.reported[lab] / self.visible2[lab] if self.visible2[lab] else float("nan")
@@ -79,9 +92,9 @@ def run_chain(source, rig, frames=None, options: dict | None = None, fps: float 
     first = next(iter(trackers.values()))
     cross = CrossView(rig, first.o)
     core = EffectorsCore(rig, motion_gate=GATE_DEFAULTS if gate else None)
-    zero = {lab: 0 for lab in EFFECTORS}
-    st = ChainStats(dict(zero), dict(zero), dict(zero), {lab: [] for lab in EFFECTORS},
-                    {lab: [] for lab in EFFECTORS})
+    st = ChainStats.empty()
+    if len(rig) >= 3:
+        st.pair = ChainStats.empty()
     frames = range(source.n_frames) if frames is None else frames
     for i in frames:
         fr = source.frame(i)
@@ -101,6 +114,9 @@ def run_chain(source, rig, frames=None, options: dict | None = None, fps: float 
         body = core.step(views, {}, int(i * 1e9 / fps), list(views), [])
         _score(st, i, fr.truth, body["points"], rig.names)
         st.frames += 1
+        if st.pair is not None:
+            _score(st.pair, i, fr.truth, body["points"], rig.names[:2])
+            st.pair.frames += 1
     return st
 
 

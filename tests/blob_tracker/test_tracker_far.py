@@ -47,3 +47,24 @@ def test_captured_motion_in_the_room_rig_has_its_hands_found():
         assert res.share(lab) >= 0.3, (lab, res.share(lab))
         assert res.label_acc(lab) >= 0.95, (lab, res.label_acc(lab))
         assert res.rms_cm(lab) < 1.5, lab
+
+
+@pytest.mark.slow
+def test_a_third_camera_is_compared_on_the_frames_two_cameras_count():
+    """With three cameras the chain's figures are also kept over the frames the first two cameras
+    both see, the frames a run with only those two counts: there the third camera reports the hands
+    at least as often, never mislabelled."""
+    studio = pytest.importorskip("kagami.studio.studio")
+    from kagami.blob_tracker.evaluate3d import run_chain
+    from kagami.studio.captured import Placement
+    room = _rig("room3")
+    runs = {}
+    for n in (2, 3):
+        rig = CameraRig(room.cameras[:n], f"room3 (first {n})")
+        runs[n] = run_chain(studio.Studio(rig, "tea", motion=CMU, place=Placement.parse("0,0.8")), rig)
+    two, three = runs[2], runs[3]
+    assert two.pair is None and three.pair is not None
+    for lab in ("face", "left_hand", "right_hand"):
+        assert three.pair.visible2[lab] == two.visible2[lab] <= three.visible2[lab], lab
+        assert three.pair.share(lab) >= two.share(lab), (lab, three.pair.share(lab), two.share(lab))
+        assert three.pair.label_acc(lab) >= 0.99, lab
