@@ -124,6 +124,13 @@ def _best_permutation(triangulator, cameras, px, conf, seen, v, max_px, ratio, p
     return best
 
 
+def _rank(gain: int, sol) -> tuple[int, float]:
+    """How a relabelling that gains ``gain`` points ranks among a view's permutations: the largest
+    gain, then the smaller summed residual of ``sol``'s points (two rays that meet by chance along
+    an epipolar line rarely meet as closely as two rays of one point)."""
+    return gain, -float(np.nansum(np.where(sol.present, sol.residual_px, 0.0)))
+
+
 def _rows(sol, rows: slice):
     """The points ``rows`` of a :class:`~kagami.triangulator.triangulate.Triangulation` (trials
     solved together, one call for all)."""
@@ -248,7 +255,7 @@ def relabel_faceless_views(triangulator, px: np.ndarray, conf: np.ndarray,
             gain = int(sol.present.sum() - base_sol.present.sum())
             if gain <= 0:
                 continue
-            key = (gain, -float(np.nansum(np.where(sol.present, sol.residual_px, 0.0))))
+            key = _rank(gain, sol)
             if best_key is None or key > best_key:
                 best, best_key = (trial_px[:, v].copy(), trial_conf[:, v].copy()), key
         if best is not None:
@@ -318,7 +325,7 @@ def relabel_by_prior(triangulator, px: np.ndarray, conf: np.ndarray, prior: np.n
             gain = int(ok.sum() - base_near.sum())
             if gain <= 0:
                 continue
-            key = (gain, -float(np.nansum(np.where(sol.present, sol.residual_px, 0.0))))
+            key = _rank(gain, sol)
             if best_key is None or key > best_key:
                 best, best_key = (trial_px, trial_conf, sol), key
         if best is not None:
