@@ -304,7 +304,7 @@ class LabelTracker:
         self.assigned = [int(x) for x in choice]
         out = {}
         groups: dict[int, list[int]] = {}
-        was_missing = [tr.missing for tr in self.tracks]
+        face_was_missing = self.tracks[FACE].missing
         for t, tr in enumerate(self.tracks):
             k = int(choice[t])
             if k < 0:
@@ -357,7 +357,7 @@ class LabelTracker:
                 # a face no merge can place is not seen (turned away from this view, only a hand's
                 # blob left near it): missing, and dropped once unplaced twice in a row, instead of
                 # living on by sharing the hands' blobs and taking their reports down to guesses
-                face.missing = self.lost_after + 1 if face.hidden >= FACE_UNPLACED_FRAMES else was_missing[FACE] + 1
+                face.missing = self.lost_after + 1 if face.hidden >= FACE_UNPLACED_FRAMES else face_was_missing + 1
         if self._crossed_too_long():
             self.swap_hands()
             out["left_hand"], out["right_hand"] = out["right_hand"], out["left_hand"]

@@ -115,7 +115,6 @@ class EffectorsCore:
         self.guess_max_px = float(guess_max_px)
         self.points_from_guesses = 0
         self.points_as_labelled = 0
-        self._as_labelled = None     # (px, conf, prior) of the last group, when views were relabelled
         self.rejected_views = 0
         self.agree = bool(agree_labels)
         self.relabelled_views = 0
@@ -160,18 +159,18 @@ class EffectorsCore:
                 tri = self.triangulator.solve(px, conf, prior=prior)
         if self.guess_max_px > 0 and guesses.any():
             self._fill_from_guesses(tri, px, conf, px_all, conf_all, guesses, stamp_ns)
-        self._as_labelled = (*as_labelled, prior) if relabelled else None
+        if relabelled and self.gate is not None and stamp_ns is not None:
+            self._keep_motion(tri, stamp_ns * 1e-9, *as_labelled, prior)
         return tri
 
-    def _keep_motion(self, tri, t_s: float) -> None:
+    def _keep_motion(self, tri, t_s: float, px, conf, prior) -> None:
         """Where a relabelled group's point is missing or breaks its part's motion and the views as
-        the trackers labelled them give one that continues it, that one is taken (``tri`` updated in
-        place; counted in ``points_as_labelled``): a correction two wrong views outvoted the right one
-        into shows as a jump."""
+        the trackers labelled them (``px``, ``conf``) give one that continues it, that one is taken
+        (``tri`` updated in place; counted in ``points_as_labelled``): a correction two wrong views
+        outvoted the right one into shows as a jump."""
         keeps = self.gate.continues(t_s, tri.points)
         if keeps.all():
             return
-        px, conf, prior = self._as_labelled
         alt = self.triangulator.solve(px, conf, prior=prior)
         take = ~keeps & alt.present & self.gate.continues(t_s, alt.points)
         for p in np.flatnonzero(take):
@@ -220,8 +219,6 @@ class EffectorsCore:
             stamp_ns: the group's capture time (for the smoothing's clock).
         """
         tri = self.points(blobs, stamp_ns)
-        if self.gate is not None and self._as_labelled is not None:
-            self._keep_motion(tri, stamp_ns * 1e-9)
         self.rejected_views += int(tri.rejected.sum())
         positions = tri.points
         present = tri.present

@@ -150,8 +150,9 @@ class MotionGate:
         self.rejected = 0
 
     def _near(self, t_s: float, points: np.ndarray):
-        """``(fresh, near)``, each (P,) bool: which points have no prediction to judge them by (never
-        seen, or after a gap), and which lie within reach of their prediction."""
+        """``(dt, fresh, near)``: (P,) seconds since each point was last accepted, and (P,) bool
+        which points have no prediction to judge them by (never seen, or after a gap) and which lie
+        within reach of their prediction."""
         dt = t_s - self.t
         fresh = ~np.isfinite(self.p).all(axis=1) | ~(dt > 0) | (dt > self.max_gap_s)
         v = np.where(np.isfinite(self.v), self.v, 0.0)
@@ -159,21 +160,20 @@ class MotionGate:
         with np.errstate(invalid="ignore"):
             off = np.linalg.norm(points - pred, axis=1)
             near = off <= self.slack + self.a_max * dt ** 2 * np.where(np.isfinite(self.v).all(axis=1), 1, 4)
-        return fresh, near
+        return dt, fresh, near
 
     def continues(self, t_s: float, points: np.ndarray) -> np.ndarray:
         """(P,) bool: which of the (P, 3) points lie within reach of their part's motion so far
         (False where missing or with nothing to judge by); the state is not changed."""
         points = np.asarray(points, dtype=np.float64)
-        fresh, near = self._near(t_s, points)
+        _, fresh, near = self._near(t_s, points)
         return np.isfinite(points).all(axis=1) & ~fresh & near
 
     def __call__(self, t_s: float, points: np.ndarray) -> np.ndarray:
         """(P,) bool: which of the (P, 3) points (NaN = missing) pass; updates the state."""
         points = np.asarray(points, dtype=np.float64)
         present = np.isfinite(points).all(axis=1)
-        dt = t_s - self.t
-        fresh, near = self._near(t_s, points)
+        dt, fresh, near = self._near(t_s, points)
         accept = present & (fresh | near | (self.strikes + 1 >= self.relock))
         reject = present & ~accept
         restart = fresh | (accept & ~near)     # relocked: the last accepted point may be the wrong one
