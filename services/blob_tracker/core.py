@@ -263,15 +263,20 @@ class CameraTracker:
 
     def centre_body(self, face_point: np.ndarray, move_m: float = 0.05) -> None:
         """Centre the side-of-body test (:func:`lateral_fn`) on a face found at ``face_point``
-        (world metres): the user's midline runs through it, the working plane 11 cm in front."""
+        (world metres): the user's midline runs through it, the working plane 11 cm in front.
+
+        The first time it moves off the default midline, hands labelled under that one are judged
+        again (a user who walked in elsewhere).  Later moves only re-centre it: the hands are being
+        followed, and the side test assumes a user facing the way the world frame expects, so it
+        would take the hands of a user who has turned round (the CMU clip's climber, 1.4 m off the
+        origin, facing a side camera) for each other."""
         p = np.asarray(face_point, float)
         if self._body_centre is not None and np.linalg.norm(p[:2] - self._body_centre) < move_m:
             return
-        moved = self._body_centre is None or np.linalg.norm(p[:2] - self._body_centre) > 0.1
         first = self._body_centre is None and np.linalg.norm(p[:2] - (0.0, -0.19)) > 0.1
         self._body_centre = p[:2].copy()
         self.tracker.lateral = lateral_fn(self.camera, plane_y=float(p[1]) - 0.11, centre_x=float(p[0]))
-        if moved or first:        # hands labelled under the old midline are judged again
+        if first:
             self.tracker.drop_wrong_side_hands()
 
     def _seed_from_prior(self, small: np.ndarray) -> None:

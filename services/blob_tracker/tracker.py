@@ -175,13 +175,18 @@ class LabelTracker:
         face = self.tracks[FACE]
         face_ok = not face.lost(self.lost_after)
         if t == FACE:
-            ref = face.pos if face.pos is not None else self.prior_uv
-            ref_area = face.area if face.area > 0 else self.prior_area
-            # within a few face widths of where it was (or is expected): a far camera's small face
-            # is not re-acquired on a hand a metre away (the desk rig's 0.15 w is ~1.5 widths)
-            d = np.linalg.norm(c - ref, axis=1) / min(0.15 * self.w, 2.5 * np.sqrt(ref_area))
-            cost = d**2 + (np.log(a / ref_area) / 0.6) ** 2 + 0.5 * (elong - 1.3) ** 2
-            return cost + 2.0 * border
+            # within a few face widths of where it was last seen, or of where it is expected (the
+            # face prior: a user who turned away for seconds may turn back anywhere near either),
+            # at about that size: a far camera's small face is not re-acquired on a hand a metre
+            # away (the desk rig's 0.15 w is ~1.5 widths)
+            refs = [(self.prior_uv, self.prior_area)]
+            if face.pos is not None and face.area > 0:
+                refs.append((face.pos, face.area))
+            cost = np.full(len(c), np.inf)
+            for ref, ref_area in refs:
+                d = np.linalg.norm(c - ref, axis=1) / min(0.15 * self.w, 2.5 * np.sqrt(ref_area))
+                cost = np.minimum(cost, d**2 + (np.log(a / ref_area) / 0.6) ** 2)
+            return cost + 0.5 * (elong - 1.3) ** 2 + 2.0 * border
         want = 1.0 if t == LEFT else -1.0
         if self.lateral is not None:      # metres to the person's own left of the body's midline x = 0
             s = np.nan_to_num(want * self._lateral_of(c), nan=0.0) / 0.1
