@@ -50,3 +50,27 @@ class MiniScene:
         noise = self.rng.normal(0, 2.0, img.shape)
         img = np.clip(img + noise, 0, 255).astype(np.uint8)
         return img, truth
+
+
+def round_blobs(blobs, size=(640, 480)):
+    """A :class:`~kagami.blob_tracker.segment.Segmentation` of round blobs [(u, v, radius px)]
+    (full-resolution pixels, half-resolution labels): a label tracker's input without an image."""
+    from kagami.blob_tracker.segment import Candidate, Segmentation
+    w, h = size
+    labels = np.zeros((h // 2, w // 2), np.int32)
+    yy, xx = np.mgrid[0:h // 2, 0:w // 2]
+    cands = []
+    for k, (u, v, r) in enumerate(blobs, start=1):
+        inside = (xx - u / 2) ** 2 + (yy - v / 2) ** 2 <= (r / 2) ** 2
+        labels[inside] = k
+        cands.append(Candidate(k, np.array([u, v], float), float(inside.sum() * 4),
+                               (int(u - r), int(v - r), int(2 * r), int(2 * r)), 0.0, 1.1, 1.0, 0.9, False))
+    empty = np.zeros((h // 2, w // 2), np.uint8)
+    return Segmentation(cands, labels, empty, np.zeros((h // 2, w // 2, 3), np.uint8), 0.5)
+
+
+def hold(tracker, track, uv, area: float, size_px: float) -> None:
+    """Make ``track`` of the label ``tracker`` a track followed for a second, seen this frame at
+    ``uv`` (full-res px) with ``area`` px and a ``size_px`` square size."""
+    track.pos, track.area, track.size = np.asarray(uv, float), float(area), np.array([size_px, size_px])
+    track.missing, track.track_id, track.frames_tracked = 0, tracker.new_track_id(), 30

@@ -12,21 +12,18 @@ import numpy as np
 from kagami.blob_tracker.core import CameraTracker
 from kagami.blob_tracker.tracker import LEFT, RIGHT, LabelTracker
 
-from bt_scene import scene_camera
-from test_face_unplaced import _seg
-
-W, H = 640, 480
+from bt_scene import hold, round_blobs, scene_camera
 
 
 def _turned_away(last_seen=(634.0, 133.0)):
     """A tracker whose face track was last seen at ``last_seen`` 300 frames ago (the user turned
     away), both hands tracked, the face prior at (340, 150)."""
-    tracker = LabelTracker((W, H), prior=(np.array([340.0, 150.0]), 170.0))
+    tracker = LabelTracker((640, 480), prior=(np.array([340.0, 150.0]), 170.0))
     face, left, right = tracker.tracks
-    face.pos, face.area, face.missing, face.track_id = np.array(last_seen), 318.0, 300, tracker.new_track_id()
-    for track, (u, v) in ((left, (300.0, 300.0)), (right, (420.0, 300.0))):
-        track.pos, track.area, track.size = np.array([u, v]), 110.0, np.array([12.0, 12.0])
-        track.missing, track.track_id, track.frames_tracked = 0, tracker.new_track_id(), 30
+    hold(tracker, face, last_seen, 318.0, 20.0)
+    face.missing = 300
+    hold(tracker, left, (300.0, 300.0), 110.0, 12.0)
+    hold(tracker, right, (420.0, 300.0), 110.0, 12.0)
     return tracker
 
 
@@ -34,7 +31,7 @@ def test_a_face_turning_back_near_its_prior_is_found_though_last_seen_far_away()
     tracker = _turned_away()
     found = []
     for frame in range(4):      # the face turns back in at the prior, small at first (its side)
-        out = tracker.step(_seg([(300.0, 300.0, 6.0), (420.0, 300.0, 6.0), (346.0, 157.0, 5.5 + 0.3 * frame)]),
+        out = tracker.step(round_blobs([(300.0, 300.0, 6.0), (420.0, 300.0, 6.0), (346.0, 157.0, 5.5 + 0.3 * frame)]),
                            gated=False)
         found.append(out["face"] is not None)
         assert out["left_hand"]["centroid"][0] < 310 and out["right_hand"]["centroid"][0] > 410
@@ -43,7 +40,7 @@ def test_a_face_turning_back_near_its_prior_is_found_though_last_seen_far_away()
 
 def test_a_face_turning_back_where_it_was_last_seen_is_still_found():
     tracker = _turned_away(last_seen=(520.0, 140.0))
-    out = tracker.step(_seg([(300.0, 300.0, 6.0), (420.0, 300.0, 6.0), (522.0, 141.0, 9.0)]), gated=False)
+    out = tracker.step(round_blobs([(300.0, 300.0, 6.0), (420.0, 300.0, 6.0), (522.0, 141.0, 9.0)]), gated=False)
     assert out["face"] is not None and abs(out["face"]["centroid"][0] - 522.0) < 2
 
 

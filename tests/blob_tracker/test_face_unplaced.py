@@ -4,33 +4,17 @@ right hand's blob every few frames and took the hand's report down to a predicti
 0.15, which the triangulator does not use) while the hand was in plain view (issue 9)."""
 import numpy as np
 
-from kagami.blob_tracker.segment import Candidate, Segmentation
 from kagami.blob_tracker.tracker import FACE_UNPLACED_FRAMES, LabelTracker
 
-W, H = 640, 480
-
-
-def _seg(blobs):
-    """A segmentation of round blobs [(u, v, radius px)] (full-resolution pixels, half-res labels)."""
-    labels = np.zeros((H // 2, W // 2), np.int32)
-    yy, xx = np.mgrid[0:H // 2, 0:W // 2]
-    cands = []
-    for k, (u, v, r) in enumerate(blobs, start=1):
-        inside = (xx - u / 2) ** 2 + (yy - v / 2) ** 2 <= (r / 2) ** 2
-        labels[inside] = k
-        cands.append(Candidate(k, np.array([u, v], float), float(inside.sum() * 4),
-                               (int(u - r), int(v - r), int(2 * r), int(2 * r)), 0.0, 1.1, 1.0, 0.9, False))
-    empty = np.zeros((H // 2, W // 2), np.uint8)
-    return Segmentation(cands, labels, empty, np.zeros((H // 2, W // 2, 3), np.uint8), 0.5)
+from bt_scene import hold, round_blobs
 
 
 def _tracker():
     """Face, left and right tracks as a far camera has them a moment after the user turned away:
     a face track of a hand's size just above the right hand."""
-    tracker = LabelTracker((W, H), prior=(np.array([320.0, 120.0]), 60.0))
-    for track, (u, v) in zip(tracker.tracks, ((300.0, 152.0), (400.0, 300.0), (300.0, 175.0))):
-        track.pos, track.area, track.size = np.array([u, v]), 50.0, np.array([8.0, 8.0])
-        track.missing, track.track_id, track.frames_tracked = 0, tracker.new_track_id(), 30
+    tracker = LabelTracker((640, 480), prior=(np.array([320.0, 120.0]), 60.0))
+    for track, uv in zip(tracker.tracks, ((300.0, 152.0), (400.0, 300.0), (300.0, 175.0))):
+        hold(tracker, track, uv, 50.0, 8.0)
     return tracker
 
 
@@ -38,7 +22,7 @@ def test_a_face_track_no_merge_places_is_dropped_and_the_hand_it_shared_is_repor
     tracker = _tracker()
     sources = []
     for frame in range(12):                    # no face blob; the right hand in plain view, still
-        out = tracker.step(_seg([(400.0, 300.0, 4.0), (300.0, 175.0 + 0.3 * frame, 4.0)]), gated=False)
+        out = tracker.step(round_blobs([(400.0, 300.0, 4.0), (300.0, 175.0 + 0.3 * frame, 4.0)]), gated=False)
         assert out["face"] is None
         sources.append(out["right_hand"]["source"] if out["right_hand"] else None)
     assert tracker.tracks[0].lost(tracker.lost_after), "the face track is dropped, to be found afresh"
@@ -52,6 +36,6 @@ def test_a_face_under_a_hand_that_the_merge_places_is_kept():
     tracker = _tracker()
     tracker.tracks[0].area, tracker.tracks[0].size = 400.0, np.array([22.0, 22.0])
     for frame in range(12):                    # one blob: the hand over the face
-        out = tracker.step(_seg([(400.0, 300.0, 4.0), (300.0, 160.0, 14.0)]), gated=False)
+        out = tracker.step(round_blobs([(400.0, 300.0, 4.0), (300.0, 160.0, 14.0)]), gated=False)
     assert not tracker.tracks[0].lost(tracker.lost_after)
     assert out["face"] is not None and out["face"]["merged_with"] == ["right_hand"]
