@@ -18,7 +18,8 @@ label's area (a hand leaving the view) is still followed but reported missing: i
 the hand's; one mostly in view reports with confidence 0.5.
 
 Lost labels are re-acquired with priors from the calibration: the face near where the rest pose
-projects and about the size it should have; a hand should lie on its own side of the body, judged
+projects (or the whole-image search last found it) and about the size it should have, or near where
+it was last seen at that size; a hand should lie on its own side of the body, judged
 in the world: its ray meets the working plane in front of the user (seated at the origin,
 docs/contracts.md) on the person's left (+X) or right (:func:`lateral_fn`, so oblique views work
 too, where both hands may lie on one side of the face in the image; never hard-coded per camera).
