@@ -21,7 +21,11 @@ others' points wins, then the one checking the most labels, then the largest gai
 others' points place outweighs two rays that happen to meet). Of the views with a permutation, the
 best one's is taken first (the same ranking), and the others are looked at again against the
 corrected labels, until none changes (each view at most once): a view that two wrong ones outvote
-under a label is corrected after the rotated one is, whatever the order of the cameras. Counted by
+under a label is corrected after the rotated one is, whatever the order of the cameras. The one view
+that sees the face is not permuted by views that do not, unless its face blob lies on a hand the
+others make (its face track took a hand): the trackers anchor their hand labels on the face, and
+two faceless views whose hands are both swapped agree with each other (the CMU clip 1.4 m off, the
+user turned from two of three cameras); :func:`relabel_faceless_views` then swaps them. Counted by
 the caller. With two views there is no majority; there (and wherever the majority cannot decide)
 :func:`relabel_faceless_views` believes the views that see the face over a view that lost it.
 
@@ -93,6 +97,8 @@ def _best_permutation(triangulator, cameras, px, conf, seen, v, max_px, ratio, p
         return None
     pts = triangulator.solve(others, conf).points                # (3, 3)
     err = _reprojection_matrix(cameras[v], pts, px[:, v])
+    if seen[0, v] and seen[0].sum() == 1 and not (err[0, 1:] <= POINT_SLACK * max_px).any():
+        return None                  # the one view with a face, not on the others' hands: it anchors the labels
     own = np.full(3, np.nan)         # (3,) each label's own error: against the others' point, else their rays
     for p in np.flatnonzero(seen[:, v]):
         partners = [w for w in np.flatnonzero(seen[p]) if w != v]
@@ -204,7 +210,9 @@ def relabel_faceless_views(triangulator, px: np.ndarray, conf: np.ndarray,
     only by following the tracks, and those can rotate: the right-hand label on the head, the left
     on the right hand.  With two views there is no majority to say which of two disagreeing views is
     wrong; the one without a face is the one to doubt.  A permutation of its labels is taken when it
-    makes more labels triangulate and keeps every point the other views make without it; it moves
+    makes more rays meet in points a view with a face is part of (:func:`_faced_rays`: of two
+    faceless views that agree on swapped hands, each is swapped in turn) and keeps every point the
+    other views make without it; it moves
     only blobs whose label another view sees (a blob whose label no other view sees is evidence of
     nothing), a blob it moves must then make a point with a view that has a face (a third view that
     disagrees may be rejected from it; else the blob is left out, not kept under a label that fits
@@ -248,11 +256,12 @@ def relabel_faceless_views(triangulator, px: np.ndarray, conf: np.ndarray,
                         trial_px[q, v], trial_conf[q, v] = np.nan, 0.0
                 sol, ok = agreed(trial_px, trial_conf)
             kept = [q for q in moved_in if np.isfinite(trial_px[q, v]).all()]
-            if not any(ok[q] and sol.used[q, v] for q in kept) or (keep & ~sol.present).any():
+            faced = sol.present & (sol.used & with_face).any(axis=1)
+            if not any(faced[q] and sol.used[q, v] for q in kept) or (keep & ~sol.present).any():
                 continue
             if ok[0] and any(np.linalg.norm(sol.points[q] - sol.points[0]) > REACH_M for q in kept if q != 0):
                 continue                         # a hand out of reach of the face: rays that met by chance
-            gain = int(sol.present.sum() - base_sol.present.sum())
+            gain = _faced_rays(sol, with_face) - _faced_rays(base_sol, with_face)
             if gain <= 0:
                 continue
             key = _rank(gain, sol)
@@ -265,6 +274,12 @@ def relabel_faceless_views(triangulator, px: np.ndarray, conf: np.ndarray,
             seen = np.isfinite(px).all(axis=2)
             changed.append(v)
     return px, conf, changed
+
+
+def _faced_rays(sol, with_face: np.ndarray) -> int:
+    """How many rays make points that a view with a face is part of (``with_face`` (V,))."""
+    faced = sol.present & (sol.used & with_face).any(axis=1)
+    return int((sol.used & faced[:, None]).sum())
 
 
 def relabel_by_prior(triangulator, px: np.ndarray, conf: np.ndarray, prior: np.ndarray,

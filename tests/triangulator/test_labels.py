@@ -286,3 +286,48 @@ def test_a_correction_that_breaks_the_motion_gives_way_to_the_views_as_labelled(
             assert right == 10 and core.points_as_labelled == 10
         else:
             assert right == 0 and core.points_as_labelled == 0
+
+
+@pytest.mark.parametrize("rig_name,face_view", [("room3", "cam0"), ("room3", "cam2"), ("studio3", "cam1")])
+def test_two_faceless_views_that_agree_on_swapped_hands_are_corrected_by_the_one_that_sees_the_face(
+        rig_name, face_view):
+    """The CMU clip 1.4 m off with three cameras (frames 319-323, issue 9): the user turned so that
+    only one view sees the face; the two others, faceless, both hold the hands swapped, so they
+    agree with each other and outvote it.  The trackers anchor hand labels on the face: the view
+    that sees it keeps its hands, the two faceless ones are swapped to agree with it, and both
+    hands are made right, with it (before: it was swapped to agree with the two, and both hands
+    were made mirrored from all three)."""
+    rig = CameraRig.load(config_dir() / "cameras" / f"{rig_name}.yaml")
+    rng = np.random.default_rng(7)
+    swapped = {"face": None, "left_hand": "right_hand", "right_hand": "left_hand"}
+    edit = {name: swapped for name in rig.names if name != face_view}
+    core = EffectorsCore(rig)
+    all_views = 0
+    for _ in range(20):
+        t = TRUTH + rng.normal(0.0, 0.05, TRUTH.shape)
+        tri = core.points(_views(rig, t, edit, rng))
+        for p in (1, 2):
+            assert np.linalg.norm(tri.points[p] - t[p]) < 0.025 and tri.used[p, rig.names.index(face_view)]
+        all_views += int(tri.used[1:].all())
+    assert core.relabelled_views == 40, "both faceless views, in every frame"
+    assert all_views >= 18, "a moved blob the face-seeing view's ray does not meet within 3 px is left out"
+
+
+@pytest.mark.parametrize("rig_name,bad", [("room3", "cam0"), ("room3", "cam2"), ("studio3", "cam1")])
+def test_the_one_view_with_a_face_is_still_corrected_when_its_face_is_on_a_hand(rig_name, bad):
+    """The other side of the rule above: the one view that reports a face walked back in face first,
+    so its face track took the left hand, its left-hand track the right hand and its right-hand track
+    the face; the two views that do not see the face are right.  Its face blob lies on the left hand
+    the others make, so it is corrected by them, and no point is made under a wrong label."""
+    rig = CameraRig.load(config_dir() / "cameras" / f"{rig_name}.yaml")
+    rng = np.random.default_rng(8)
+    edit = {name: {"face": None} for name in rig.names if name != bad}
+    edit[bad] = {"face": "left_hand", "left_hand": "right_hand", "right_hand": "face"}
+    core = EffectorsCore(rig)
+    for _ in range(20):
+        t = TRUTH + rng.normal(0.0, 0.05, TRUTH.shape)
+        tri = core.points(_views(rig, t, edit, rng))
+        for p in (1, 2):
+            assert np.linalg.norm(tri.points[p] - t[p]) < 0.025
+        assert not tri.present[0] or np.linalg.norm(tri.points[0] - t[0]) < 0.025
+    assert core.relabelled_views == 20
