@@ -48,7 +48,7 @@ import numpy as np
 
 from .agreement import HANDS, ray_gap, ray_meet, ray_midpoint
 from .merge import is_clean, report
-from .tracker import LABELS
+from .tracker import BLOB_CONF, BORDER_CONF, LABELS
 
 log = logging.getLogger(__name__)
 
@@ -277,7 +277,8 @@ class HandRelink:
         tr.track_id = tracker.new_track_id()
         tracker.assigned[t] = k
         if blobs is not None:
-            blobs[hand] = report(cand.centroid, cand.area, cand.bbox, cand.orientation_rad, self.confidence,
+            conf = self.confidence * (BORDER_CONF / BLOB_CONF if cand.border else 1.0)   # as the tracker's own
+            blobs[hand] = report(cand.centroid, cand.area, cand.bbox, cand.orientation_rad, conf,
                                  tr.track_id, [])
         self.moves += 1
         log.info("%s: %s track moved from %s to the blob at %s, %s", name, hand, was,

@@ -46,6 +46,8 @@ LABELS = EFFECTORS
 FACE, LEFT, RIGHT = 0, 1, 2
 INF = 1e9
 FACE_UNPLACED_FRAMES = 2   # a face track a merge cannot place this many frames in a row is dropped
+BLOB_CONF = 0.9            # a blob's report
+BORDER_CONF = 0.5          # one cut by the image border (its centroid lies inward of the part's)
 
 
 @dataclasses.dataclass
@@ -348,7 +350,7 @@ class LabelTracker:
                 tr.border = bool(cand.border)
                 tr.merged = False
                 tr.merged_frames = tr.hidden = 0
-                conf = (0.9 if not cand.border else 0.5) * (0.7 if was_lost else 1.0)
+                conf = (BLOB_CONF if not cand.border else BORDER_CONF) * (0.7 if was_lost else 1.0)
                 if image is not None and conf >= 0.8 and (tr.template is None or tr.frames_tracked % 3 == 0):
                     tr.template = appearance.grab(gray.get(), seg.labels, cand.index, seg.scale, cand.bbox, new)
                 # mostly out of view: its centroid is not the part's; followed, but reported missing

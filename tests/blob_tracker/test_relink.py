@@ -75,6 +75,24 @@ def test_a_faceless_views_hands_move_to_the_blobs_the_face_seeing_views_rays_mee
     assert states["cam1"].tracker.assigned[1:] == [1, 2]
 
 
+def test_a_hand_moved_onto_a_blob_cut_by_the_image_border_weighs_as_the_trackers_own_cut_blob():
+    """The free blob is the left hand half out of the view (the CMU clip 1.25 m off, cam2's hand at
+    its border, whose centroid lies 4-5 px inward): the moved track's report is as unsure as the
+    tracker's own report of a cut blob, so it pulls the triangulated point less."""
+    from kagami.blob_tracker.tracker import BLOB_CONF, BORDER_CONF
+    rig = _rig()
+    states, blobs = _scene(rig)
+    left = states["cam1"].last_seg.candidates[1]
+    assert np.linalg.norm(left.centroid - rig["cam1"].project(LEFT[None])[0]) < 0.5
+    left.border = True
+    relink = HandRelink()
+    for tick in (1, 2):
+        relink.after_step("cam0", tick, _guide(rig["cam0"]), states)
+        relink.after_step("cam1", tick, blobs, states)
+    assert blobs["left_hand"]["confidence"] == round(relink.confidence * BORDER_CONF / BLOB_CONF, 3)
+    assert blobs["right_hand"]["confidence"] == relink.confidence
+
+
 def test_a_view_processed_before_the_face_seeing_one_is_corrected_for_its_next_frame():
     rig = _rig()
     states, blobs = _scene(rig)
