@@ -212,14 +212,13 @@ def relabel_faceless_views(triangulator, px: np.ndarray, conf: np.ndarray,
     wrong; the one without a face is the one to doubt.  A permutation of its labels is taken when it
     makes more rays meet in points a view with a face is part of (:func:`_faced_rays`: of two
     faceless views that agree on swapped hands, each is swapped in turn) and keeps every point the
-    other views make without it; it moves
-    only blobs whose label another view sees (a blob whose label no other view sees is evidence of
-    nothing), a blob it moves must then make a point with a view that has a face (a third view that
-    disagrees may be rejected from it; else the blob is left out, not kept under a label that fits
-    nowhere or that only another doubtful view vouches for), and a hand it makes lies within
-    ``REACH_M`` of the face.  Of several, the largest gain wins, then the smaller summed residual
-    (two rays that meet by chance along an epipolar line rarely meet as closely as two rays of one
-    point).
+    other views make without it; it moves only blobs whose label another view sees (a blob whose
+    label no other view sees is evidence of nothing), a blob it moves must then make a point with a
+    view that has a face (a third view that disagrees may be rejected from it; else the blob is left
+    out, not kept under a label that fits nowhere or that only another doubtful view vouches for),
+    and a hand it makes lies within ``REACH_M`` of the face.  Of several, the largest gain wins,
+    then the smaller summed residual (two rays that meet by chance along an epipolar line rarely meet
+    as closely as two rays of one point).
     Nothing changes while every view has a face, or none has.
     """
     seen = np.isfinite(px).all(axis=2)                                # (3, V)
@@ -256,7 +255,7 @@ def relabel_faceless_views(triangulator, px: np.ndarray, conf: np.ndarray,
                         trial_px[q, v], trial_conf[q, v] = np.nan, 0.0
                 sol, ok = agreed(trial_px, trial_conf)
             kept = [q for q in moved_in if np.isfinite(trial_px[q, v]).all()]
-            faced = sol.present & (sol.used & with_face).any(axis=1)
+            faced = _faced(sol, with_face)
             if not any(faced[q] and sol.used[q, v] for q in kept) or (keep & ~sol.present).any():
                 continue
             if ok[0] and any(np.linalg.norm(sol.points[q] - sol.points[0]) > REACH_M for q in kept if q != 0):
@@ -276,10 +275,14 @@ def relabel_faceless_views(triangulator, px: np.ndarray, conf: np.ndarray,
     return px, conf, changed
 
 
+def _faced(sol, with_face: np.ndarray) -> np.ndarray:
+    """(3,) bool: the points of ``sol`` that a view with a face (``with_face`` (V,)) is part of."""
+    return sol.present & (sol.used & with_face).any(axis=1)
+
+
 def _faced_rays(sol, with_face: np.ndarray) -> int:
-    """How many rays make points that a view with a face is part of (``with_face`` (V,))."""
-    faced = sol.present & (sol.used & with_face).any(axis=1)
-    return int((sol.used & faced[:, None]).sum())
+    """How many rays make points that a view with a face is part of."""
+    return int((sol.used & _faced(sol, with_face)[:, None]).sum())
 
 
 def relabel_by_prior(triangulator, px: np.ndarray, conf: np.ndarray, prior: np.ndarray,
