@@ -375,14 +375,17 @@ class LabelTracker:
 
     def _crossed_too_long(self) -> bool:
         """Both hands tracked, each clearly (> 8 cm) on the other's side of the body, for more than
-        ``crossed_limit`` frames without either coming back to its own side: a swap that tracking
-        could not see (hands cross for moments, not for seconds)."""
+        ``crossed_limit`` frames without either coming back to its own side, while this view sees
+        the face: a swap that tracking could not see (hands cross for moments, not for seconds).
+        Not while the face is lost here: the side test assumes a user facing the cameras, and a
+        user who has turned away from them for seconds holds each hand on the other's side."""
         self._frame += 1
         if self._frame % 5:               # looked at every 5th frame: it is a slow safety net
             return False
         left, right = self.tracks[LEFT], self.tracks[RIGHT]
         if (self.lateral is None or left.pos is None or right.pos is None
-                or left.lost(self.lost_after) or right.lost(self.lost_after)):
+                or left.lost(self.lost_after) or right.lost(self.lost_after)
+                or self.tracks[FACE].lost(self.lost_after)):
             self._crossed = 0
             return False
         lat = self.lateral(np.array([left.pos, right.pos]))
