@@ -182,11 +182,8 @@ class LabelTracker:
             # face prior: a user who turned away for seconds may turn back anywhere near either),
             # at about that size: a far camera's small face is not re-acquired on a hand a metre
             # away (the desk rig's 0.15 w is ~1.5 widths)
-            refs = [(self.prior_uv, self.prior_area)]
-            if face.pos is not None and face.area > 0:
-                refs.append((face.pos, face.area))
             cost = np.full(len(c), np.inf)
-            for ref, ref_area in refs:
+            for ref, ref_area in self._face_places():        # the face track is lost here
                 d = np.linalg.norm(c - ref, axis=1) / min(0.15 * self.w, 2.5 * np.sqrt(ref_area))
                 cost = np.minimum(cost, d**2 + (np.log(a / ref_area) / 0.6) ** 2)
             return cost + 0.5 * (elong - 1.3) ** 2 + 2.0 * border
@@ -203,16 +200,23 @@ class LabelTracker:
         cost = cost + (np.log(a / ref_area) / 0.9) ** 2
         if gated:
             cost = cost + np.where(moving < 0.15, 2.0, 0.0)
-        if face_ok:   # a hand is not where the face is (or, while it is lost, where it should be)
-            cost = cost + np.where(np.linalg.norm(c - face.pos, axis=1) < 0.5 * np.sqrt(face.area), 4.0, 0.0)
-        else:
-            cost = cost + np.where(np.linalg.norm(c - self.prior_uv, axis=1) < 0.5 * np.sqrt(self.prior_area), 4.0, 0.0)
-            if face.pos is not None and face.area > 0:   # nor where it was last seen (turning away)
-                cost = cost + np.where(np.linalg.norm(c - face.pos, axis=1) < 0.5 * np.sqrt(face.area), 4.0, 0.0)
+        for ref, ref_area in self._face_places():   # a hand is not where the face is (or may be)
+            cost = cost + np.where(np.linalg.norm(c - ref, axis=1) < 0.5 * np.sqrt(ref_area), 4.0, 0.0)
         me = self.tracks[t]
         if me.pos is not None:   # re-entry: mildly prefer where it was last seen
             cost = cost + 0.5 * (np.linalg.norm(c - me.pos, axis=1) / (0.3 * self.w)) ** 2
         return cost
+
+    def _face_places(self) -> list[tuple[np.ndarray, float]]:
+        """[(uv full-res px, area px)] where the face is (its track), or, while the track is lost,
+        where it may be: the face prior, and where it was last seen (a user who turned away)."""
+        face = self.tracks[FACE]
+        if not face.lost(self.lost_after):
+            return [(face.pos, face.area)]
+        places = [(self.prior_uv, self.prior_area)]
+        if face.pos is not None and face.area > 0:
+            places.append((face.pos, face.area))
+        return places
 
     def _leaving(self, tr: Track, pred: np.ndarray) -> bool:
         """The track is predicted outside the image, or sat on its border moving outward."""

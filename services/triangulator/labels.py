@@ -131,7 +131,7 @@ def _best_permutation(triangulator, cameras, px, conf, seen, v, max_px, ratio, p
 
 
 def _rank(gain: int, sol) -> tuple[int, float]:
-    """How a relabelling that gains ``gain`` points ranks among a view's permutations: the largest
+    """How a relabelling that gains ``gain`` (points, or rays) ranks among a view's permutations: the largest
     gain, then the smaller summed residual of ``sol``'s points (two rays that meet by chance along
     an epipolar line rarely meet as closely as two rays of one point)."""
     return gain, -float(np.nansum(np.where(sol.present, sol.residual_px, 0.0)))
