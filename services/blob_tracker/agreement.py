@@ -23,6 +23,10 @@ the less settled (fewer frames since its hands last shared a blob or were re-acq
 :attr:`~kagami.blob_tracker.tracker.Track.settled`).  Two equally settled cameras decide nothing
 (two cameras cannot outvote each other); neither does a pair of views where both pairings fit (the
 hands on one epipolar plane).
+
+Two cameras whose clean hand reports agree have placed both hands in the world; with a third camera,
+:meth:`HandAgreement.place_hands` tells it where they are, so that it does not start a hand track on
+a blob far from both (the head of a user who walked back in face first).
 """
 from __future__ import annotations
 
@@ -196,3 +200,38 @@ class HandAgreement:
             return None, ""
         loser = a if s_a < s_b else b
         return loser, f"settled {min(s_a, s_b)} vs {max(s_a, s_b)} frames"
+
+    def place_hands(self, tick: int, trackers: dict, meet_m: float = 0.02, apart_m: float = 0.1,
+                    radius_m: float = 0.15) -> int:
+        """Tell every other camera where two cameras' clean hand reports of ``tick`` put the hands.
+
+        Two cameras whose left-hand rays meet (within ``meet_m``), whose right-hand rays meet, at
+        two points at least ``apart_m`` apart, have placed both hands in the world.  Each camera
+        that is neither of the two gets the points' projections and ``radius_m`` at their depth
+        (px) as :attr:`~kagami.blob_tracker.tracker.LabelTracker.hands_elsewhere`, for its next
+        frame (this tick's, for a camera processed after them; else the next tick's: a hand moves
+        10 cm a tick at 3 m/s): a blob it would start a hand track on far from both is not a hand
+        (the head of a user who walked back into its view face first, taken by the right-hand track
+        on the CMU clip, 3 cameras, while the two other views held both hands).  The first pair
+        that agrees is used.  Returns how many cameras were told.
+        """
+        now = [(cam, px) for cam, (t, px) in self.latest.items() if t == tick and cam in trackers]
+        for a in range(len(now)):
+            for b in range(a + 1, len(now)):
+                (na, pa), (nb, pb) = now[a], now[b]
+                gap, points = ray_meet(trackers[na].camera, pa, trackers[nb].camera, pb)    # (2,), (2, 3)
+                if not (gap <= meet_m).all() or np.linalg.norm(points[0] - points[1]) < apart_m:
+                    continue
+                told = 0
+                for n, state in trackers.items():
+                    if n in (na, nb):
+                        continue
+                    cam = state.camera
+                    uv, depth = cam.project(points), cam.world_to_camera(points)[:, 2]
+                    if not np.isfinite(uv).all() or (depth <= 0).any():
+                        continue
+                    f = 0.5 * float(cam.K[0, 0] + cam.K[1, 1])
+                    state.tracker.hands_elsewhere = [(uv[k], f * radius_m / depth[k]) for k in range(2)]
+                    told += 1
+                return told
+        return 0

@@ -1,9 +1,10 @@
 """What the cameras of one tracker process check against each other after each camera's frame.
 
 One home for the sequence the service shell and the evaluation chains run alike: the hand-label
-check (:mod:`.agreement`), the whole-image face search (:mod:`.face_search`), the hand tracks of a
-camera that cannot see the face moved to where the cameras that can put them (:mod:`.relink`) and
-the guided search for a hand one camera misses (:mod:`.guided`).
+check and where two cameras that agree put the hands (:mod:`.agreement`), the whole-image face
+search (:mod:`.face_search`), the hand tracks of a camera that cannot see the face moved to where
+the cameras that can put them (:mod:`.relink`) and the guided search for a hand one camera misses
+(:mod:`.guided`).
 """
 from __future__ import annotations
 
@@ -28,8 +29,10 @@ class CrossView:
         """Run the checks for camera ``name``'s ``blobs`` of ``tick`` (corrected or filled in
         place); the counter names of what happened (for the service's status)."""
         events = []
-        if self.agreement is not None and self.agreement.check(name, tick, blobs, states):
-            events.append("hand_labels_corrected")
+        if self.agreement is not None:
+            if self.agreement.check(name, tick, blobs, states):
+                events.append("hand_labels_corrected")
+            self.agreement.place_hands(tick, states)
         if self.search.after_step(name, tick, states) is not None:
             events.append("faces_found_by_search")
         if self.relink is not None and self.relink.after_step(name, tick, blobs, states):

@@ -116,6 +116,9 @@ class LabelTracker:
         self._frame = 0
         self.crossed_limit = int(crossed_limit)
         self.assigned: list[int] = [-1, -1, -1]   # candidate index per track this frame
+        # where other views put both hands for this frame: [(uv full-res px, radius px)] x 2, or None;
+        # a hand track is not started on a blob far from both (set by the cross-view checks, used once)
+        self.hands_elsewhere: list[tuple[np.ndarray, float]] | None = None
 
     def new_track_id(self) -> int:
         """The next unused track id of this camera (a track started afresh)."""
@@ -202,6 +205,11 @@ class LabelTracker:
             cost = cost + np.where(moving < 0.15, 2.0, 0.0)
         for ref, ref_area in self._face_places():   # a hand is not where the face is (or may be)
             cost = cost + np.where(np.linalg.norm(c - ref, axis=1) < 0.5 * np.sqrt(ref_area), 4.0, 0.0)
+        if self.hands_elsewhere:   # two other views place both hands: a blob far from both is not a hand
+            near = np.zeros(len(c), bool)
+            for uv, r in self.hands_elsewhere:
+                near |= np.linalg.norm(c - uv, axis=1) <= r
+            cost = cost + np.where(near, 0.0, 6.0)
         me = self.tracks[t]
         if me.pos is not None:   # re-entry: mildly prefer where it was last seen
             cost = cost + 0.5 * (np.linalg.norm(c - me.pos, axis=1) / (0.3 * self.w)) ** 2
