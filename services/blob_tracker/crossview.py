@@ -29,6 +29,9 @@ class CrossView:
         """Run the checks for camera ``name``'s ``blobs`` of ``tick`` (corrected or filled in
         place); the counter names of what happened (for the service's status)."""
         events = []
+        unknown = all(st.tracker.tracks[0].lost(st.tracker.lost_after) for st in states.values())
+        for st in states.values():     # the side-of-body test assumes a user facing the cameras
+            st.tracker.facing_unknown = unknown
         if self.agreement is not None:
             if self.agreement.check(name, tick, blobs, states):
                 events.append("hand_labels_corrected")

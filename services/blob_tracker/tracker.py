@@ -119,6 +119,9 @@ class LabelTracker:
         # where other views put both hands for this frame: [(uv full-res px, radius px)] x 2, or None;
         # a hand track is not started on a blob far from both (set by the cross-view checks, used once)
         self.hands_elsewhere: list[tuple[np.ndarray, float]] | None = None
+        # no camera of the process tracks the face (the user turned from all of them, or is not found
+        # yet): which way the user faces is unknown, and so is which side of the body is whose
+        self.facing_unknown = False
 
     def new_track_id(self) -> int:
         """The next unused track id of this camera (a track started afresh)."""
@@ -177,7 +180,11 @@ class LabelTracker:
     def _acquire_cost(self, t: int, c: np.ndarray, a: np.ndarray, moving: np.ndarray,
                       elong: np.ndarray, border: np.ndarray, gated: bool, side: bool = True) -> np.ndarray:
         """(K,) cost of (re)starting track t on each candidate, from priors only (``side``: use
-        the side-of-the-body prior; not for a hand that vanished into a merge: hands cross)."""
+        the side-of-the-body prior; not for a hand that vanished into a merge: hands cross).  While
+        no camera tracks the face (:attr:`facing_unknown`) every blob counts as on an unknown side:
+        a user with their back to the cameras has the hands mirrored in the test (the CMU clip where
+        it puts the climber, turned away: both views re-acquired the hands swapped, labels 70 %),
+        and a lost track must not take a blob the other hand's track is following out of view."""
         face = self.tracks[FACE]
         face_ok = not face.lost(self.lost_after)
         if t == FACE:
@@ -199,6 +206,8 @@ class LabelTracker:
         cost = np.where(s > 0, 0.0, 3.0 + np.minimum(-s, 5.0))   # > 0: on the label's own side
         if not side:
             cost = np.zeros(len(c))
+        elif self.facing_unknown:         # either side, as a blob whose side cannot be told (s = 0)
+            cost = np.full(len(c), 3.0)
         ref_area = (face.area if face_ok else self.prior_area) * 0.35
         cost = cost + (np.log(a / ref_area) / 0.9) ** 2
         if gated:
