@@ -365,7 +365,7 @@ class LabelTracker:
                 tr.pos = new
                 typical = (0.3 * self.tracks[FACE].area if t != FACE else 0.5 * self.prior_area)
                 truncated = bool(cand.border) and cand.area < 0.6 * max(0.0 if was_lost else tr.area, typical)
-                if not truncated:     # a blob cut by the image border keeps the whole one's size
+                if not truncated or tr.area <= 0:   # a cut blob keeps the whole one's size (if known)
                     tr.area = cand.area if was_lost else 0.7 * tr.area + 0.3 * cand.area
                     tr.size = np.array(cand.bbox[2:], float)
                 tr.border = bool(cand.border)
