@@ -8,8 +8,11 @@ depths where the ray passes within ``reach_m`` of the face -- and the hand is on
 
 :class:`GuidedSearch` looks there, in this view's skin mask before the opening and without the
 motion gate (a still hand has been absorbed by the background): skin components that cross the
-band of ``band_px`` around the segment, that no label this view reports holds, of at least ``min_px``
-working pixels and smaller than the face; the one with most pixels in the band is the hand.  It is
+band of ``band_px`` around the segment, that no label this view reports holds and that is not the
+blob both hand tracks share (a merge of the two hands: its centroid is neither's, and with the
+cameras side by side its ray meets the other view's hand ray along the epipolar line, 14 cm off on
+scripted tea in the room rig), of at least ``min_px`` working pixels and smaller than the face; the
+one with most pixels in the band is the hand.  It is
 reported with ``source: "guided"`` and confidence ``confidence`` (the triangulator takes it like any
 report: its ray meets the guiding view's by construction, which is why only a blob no other label
 explains, of skin, within reach of where the hand can be, counts).  Where it can be, tightest first
@@ -116,7 +119,10 @@ class GuidedSearch:
             if face is not None:
                 self.last_face = (tick, face, reach)
             guides.append((other, age, clean, face, reach, head))
-        reported = [k for lab, k in zip(LABELS, state.tracker.assigned) if k >= 0 and blobs.get(lab) is not None]
+        held = state.tracker.assigned
+        reported = [k for lab, k in zip(LABELS, held) if k >= 0 and blobs.get(lab) is not None]
+        if held[1] >= 0 and held[1] == held[2]:
+            reported.append(held[1])   # both hands' merge: its centroid is neither hand's
         found = 0
         for lab in missing:
             for other, age, clean, face, reach, head in guides:

@@ -130,3 +130,29 @@ def test_with_no_face_in_any_view_a_hand_is_looked_for_near_where_two_views_last
                                          300.0, (0, 0, 10, 10), 0.0, 0.9, 1, []))
     search.after_step("cam0", 6 + gap, moved, states)
     assert search.after_step("cam1", 6 + gap, blobs, states) == expected
+
+
+def test_a_blob_both_hands_share_is_not_reported_as_either_hand():
+    """Scripted tea on the room rig, 2 cameras: the hands together while pouring are one blob in
+    cam1, which its hand tracks share without placing them; reported as the right hand at the blob's
+    centroid, its ray met cam0's right-hand ray along the epipolar line 14 cm from the hand."""
+    rig = CameraRig.load(config_dir() / "cameras" / "room3.yaml")
+    cam = rig["cam1"]
+    left, right = np.array([0.04, -0.45, 0.9]), np.array([-0.04, -0.45, 0.9])
+    state = CameraTracker(cam)
+    w, h = cam.image_size
+    labels, skin = np.zeros((h, w), np.int32), np.zeros((h, w), np.uint8)
+    face = _blob(labels, skin, 1, cam.project(FACE[None])[0], 9)
+    both = _blob(labels, skin, 2, cam.project(((left + right) / 2)[None])[0], 7)
+    state.last_seg = Segmentation([face, both], labels, skin.copy(), np.zeros((h, w, 3), np.uint8), 1.0, skin)
+    state.tracker.assigned = [0, 1, 1]                      # the hands' merge, neither placed
+    state.tracker.tracks[0].area = face.area
+    blobs = {"face": report(face.centroid, face.area, face.bbox, 0.0, 0.9, 0, []), "left_hand": None,
+             "right_hand": None}
+    guide = {lab: report(rig["cam0"].project(p[None])[0], 300.0, (0, 0, 10, 10), 0.0, 0.9, k, [])
+             for k, (lab, p) in enumerate((("face", FACE), ("left_hand", left), ("right_hand", right)))}
+    states = {"cam1": state, "cam0": CameraTracker(rig["cam0"])}
+    search = GuidedSearch()
+    search.after_step("cam0", 7, guide, states)
+    assert search.after_step("cam1", 7, blobs, states) == 0
+    assert blobs["left_hand"] is None and blobs["right_hand"] is None

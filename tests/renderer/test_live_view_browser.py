@@ -70,11 +70,15 @@ def test_live_view_in_chromium_while_the_pipeline_runs(tmp_path):
                           for c in ("cam0", "cam1")),
               60, "camera pictures with blobs", up)
 
-        first = (browser.evaluate("kagami.hash('#room')"), browser.evaluate("kagami.room.frames"))
+        # a picture caught while the next one loads has no pixels yet (hash None): the hashes are of
+        # loaded pictures (on a busy machine the room picture is loading much of the time)
+        def room_hash():
+            return browser.evaluate("kagami.hash('#room')")
+        first = (_wait(room_hash, 30, "a loaded room picture", up), browser.evaluate("kagami.room.frames"))
         time.sleep(3.0)
-        second = (browser.evaluate("kagami.hash('#room')"), browser.evaluate("kagami.room.frames"))
-        assert second[1] > first[1], "new room pictures keep arriving"
-        assert second[0] != first[0], "the room picture changes over time (the performer moves)"
+        assert browser.evaluate("kagami.room.frames") > first[1], "new room pictures keep arriving"
+        _wait(lambda: room_hash() not in (None, first[0]), 30,
+              "a room picture unlike the first (the performer moves)", up)
 
         overlay_px = sum(browser.evaluate(f"kagami.countColour('#cam-cam0 img', {list(c)}, 40)") for c in OVERLAY_RGB)
         assert overlay_px > 40, f"cam0's picture shows no overlays ({overlay_px} px of the overlay colours)"
