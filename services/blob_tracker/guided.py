@@ -12,10 +12,10 @@ band of ``band_px`` around the segment, that no label this view reports holds an
 blob both hand tracks share (a merge of the two hands: its centroid is neither's, and with the
 cameras side by side its ray meets the other view's hand ray along the epipolar line, 14 cm off on
 scripted tea in the room rig), of at least ``min_px`` working pixels and smaller than the face; the
-one with most pixels in the band is the hand.  It is
-reported with ``source: "guided"`` and confidence ``confidence`` (the triangulator takes it like any
-report: its ray meets the guiding view's by construction, which is why only a blob no other label
-explains, of skin, within reach of where the hand can be, counts).  Where it can be, tightest first
+one with most pixels in the band is the hand.  It is reported with ``source: "guided"`` and
+confidence ``confidence`` (the triangulator takes it like any report: its ray meets the guiding
+view's by construction, which is why only a blob no other label explains, of skin, within reach of
+where the hand can be, counts).  Where it can be, tightest first
 (:meth:`GuidedSearch._bound`):
 
 - within ``hand_reach_m`` + ``hand_speed_m`` a tick of the 3D point where two views last met on
