@@ -21,12 +21,13 @@ blobs that neither the face nor the head holds, and when
   or is missing,
 
 for ``confirm`` ticks in a row (one when it had no report), the hand's track is moved to that
-candidate (a new track id; unsettled).  A blob the other hand's track holds is taken only when that
-track moves too (a hand hidden in this view has its ray pass the other hand's blob by chance).
-The face point is where the face-seeing view's face ray meets a candidate of this
-view (that candidate is the head seen from behind or the side: a hand on it is wrong), or where two
-face-seeing views' face rays meet; without one, nothing is done, and neither when two guides name
-different candidates for one hand.
+candidate (a new track id; unsettled); a track that already holds it is left as it is (the tracker
+did not report it for a reason: the blob is cut by the image border, or a merge it cannot place).
+A blob the other hand's track holds is taken only when that track moves too (a hand hidden in this
+view has its ray pass the other hand's blob by chance).  The face point is where the face-seeing
+view's face ray meets a candidate of this view (that candidate is the head seen from behind or the
+side: a hand on it is wrong), or where two face-seeing views' face rays meet; without one, nothing
+is done, and neither when two guides name different candidates for one hand.
 
 While no view sees the face (the user turned from every camera), two faceless views can still
 settle a hand whose clean reports do not meet (their rays pass more than ``far_m`` apart): the view
@@ -173,11 +174,12 @@ class HandRelink:
         if head is None:
             return 0
         targets = {}
+        held = state.tracker.assigned
         for hand in HANDS:
             j = self._target(state, hand, own[hand], guides, states, *head)
-            if j is None:
-                self._votes.pop((name, hand), None)
-                continue
+            if j is None or held[LABELS.index(hand)] == j:
+                self._votes.pop((name, hand), None)    # (its track holds that blob: the tracker did not
+                continue                               # report it, cut by the border or in a merge)
             prev, n, last = self._votes.get((name, hand), (-1, 0, -1))
             if last != tick:
                 n = n + 1 if prev == j else 1
@@ -186,7 +188,6 @@ class HandRelink:
                 targets[hand] = j
         if len(set(targets.values())) < len(targets):    # both hands on one blob: hands together
             return 0
-        held = state.tracker.assigned
         for hand in list(targets):     # the other hand's blob only if that track moves too
             other = HANDS[1 - HANDS.index(hand)]
             if held[LABELS.index(other)] == targets[hand] and other not in targets:

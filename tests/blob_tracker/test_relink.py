@@ -166,3 +166,18 @@ def test_with_no_view_seeing_the_face_the_view_whose_report_nothing_meets_is_mov
         relink.after_step("cam0", tick, dict(both_blobs), states)
         assert relink.after_step("cam1", tick, dict(bad_blobs), states) == 0
 
+
+
+def test_a_track_already_on_the_blob_the_rays_meet_is_not_moved_again():
+    """The CMU clip 1.25 m off, 3 cameras: cam2's right-hand track followed the hand into view
+    across the border, unreported while cut (its centroid lies inward), and the relink "moved" it
+    onto the blob it already held every frame, a new track id each time, reporting the cut blob."""
+    rig = _rig()
+    states, blobs = _scene(rig, held=("left", "right"))
+    blobs["right_hand"] = None                      # the tracker holds the right hand's blob, unreported
+    relink = HandRelink()
+    ids = states["cam1"].tracker.tracks[2].track_id
+    for tick in (1, 2, 3):
+        relink.after_step("cam0", tick, _guide(rig["cam0"]), states)
+        assert relink.after_step("cam1", tick, blobs, states) == 0
+    assert blobs["right_hand"] is None and states["cam1"].tracker.tracks[2].track_id == ids
