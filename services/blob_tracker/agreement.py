@@ -230,8 +230,7 @@ class HandAgreement:
                     uv, depth = cam.project(points), cam.world_to_camera(points)[:, 2]
                     if not np.isfinite(uv).all() or (depth <= 0).any():
                         continue
-                    f = 0.5 * float(cam.K[0, 0] + cam.K[1, 1])
-                    state.tracker.hands_elsewhere = [(uv[k], f * radius_m / depth[k]) for k in range(2)]
+                    state.tracker.hands_elsewhere = [(uv[k], cam.focal_px * radius_m / depth[k]) for k in range(2)]
                     told += 1
                 return told
         return 0

@@ -126,7 +126,6 @@ class CameraTracker:
         seg = self.segmenter.segment(image, keep=keep, gate=gated, hold=self.keep)
         t1 = time.perf_counter()
         blobs = self.tracker.step(seg, gated=gated, image=image)
-        self.tracker.hands_elsewhere = None     # (told for this frame only)
         t2 = time.perf_counter()
         tracked = self._tracked_mask(seg)
         self.keep = cv2.dilate(tracked, _K5, iterations=2) if tracked is not None else None

@@ -125,8 +125,7 @@ def unconfirmed(tracker) -> bool:
 def metric_area(camera, point: np.ndarray, area_px: float) -> tuple[float, float]:
     """(depth m, area m²) of a blob of ``area_px`` pixels at world ``point`` in ``camera``."""
     depth = float(camera.world_to_camera(point[None])[0, 2])
-    f = float(camera.K[0, 0] + camera.K[1, 1]) / 2
-    return depth, area_px * (depth / f) ** 2
+    return depth, area_px * (depth / camera.focal_px) ** 2
 
 
 class FaceSearch:

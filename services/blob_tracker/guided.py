@@ -46,7 +46,7 @@ from .agreement import HANDS, ray_gap, ray_meet
 from .face_search import FACE_AREA_M2
 from .merge import is_clean, report
 from .segment import components
-from .tracker import LABELS
+from .tracker import LABELS, LEFT, RIGHT
 
 
 
@@ -121,8 +121,8 @@ class GuidedSearch:
             guides.append((other, age, clean, face, reach, head))
         held = state.tracker.assigned
         reported = [k for lab, k in zip(LABELS, held) if k >= 0 and blobs.get(lab) is not None]
-        if held[1] >= 0 and held[1] == held[2]:
-            reported.append(held[1])   # both hands' merge: its centroid is neither hand's
+        if held[LEFT] >= 0 and held[LEFT] == held[RIGHT]:
+            reported.append(held[LEFT])   # both hands' merge: its centroid is neither hand's
         found = 0
         for lab in missing:
             for other, age, clean, face, reach, head in guides:

@@ -330,6 +330,7 @@ class LabelTracker:
         """
         gray = _LazyGray(image)
         choice = self._choose(seg, gated)
+        self.hands_elsewhere = None        # told for this frame only
         self.assigned = [int(x) for x in choice]
         out = {}
         groups: dict[int, list[int]] = {}

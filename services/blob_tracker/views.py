@@ -33,7 +33,7 @@ def face_prior(camera, face_point=(0.0, -0.12, 1.19), radii=(0.062, 0.082)):
     if not np.isfinite(uv).all():
         return None
     depth = float(camera.world_to_camera(p)[0, 2])
-    f = float(camera.K[0, 0] + camera.K[1, 1]) / 2
+    f = camera.focal_px
     area = math.pi * (f * radii[0] / depth) * (f * radii[1] / depth)
     return uv, area
 

@@ -81,6 +81,12 @@ class Camera:
         return self.R[2].copy()
 
     @property
+    def focal_px(self) -> float:
+        """Mean focal length (fx + fy) / 2, pixels: a size of s metres at depth z is about
+        ``focal_px * s / z`` pixels."""
+        return float(self.K[0, 0] + self.K[1, 1]) / 2
+
+    @property
     def projection_matrix(self) -> np.ndarray:
         """(3, 4) ``K [R | t]`` (ignores distortion)."""
         return self.K @ np.hstack([self.R, self.t[:, None]])
