@@ -29,3 +29,5 @@ def kagami():
     yield start
     for p in procs:
         p.kill()
+        # pytest shows this only when the test failed: what each process said, to see why
+        print(f"--- kagami {' '.join(p.args)} (exit {p.proc.returncode}) printed:\n{p.output()[-6000:]}")

@@ -14,6 +14,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Iterable, Iterator
@@ -118,22 +119,37 @@ def kagami_cmd(*args: str) -> list[str]:
 
 
 class KagamiProcess:
-    """A `kagami ...` child process (own process group) whose output is collected."""
+    """A `kagami ...` child process (own process group) whose output goes to an unlinked temporary
+    file: a long run never blocks on a full pipe, and ``output()`` reads what it printed so far (a
+    test that times out shows it)."""
 
     def __init__(self, *args: str, env: dict | None = None):
         self.args = args
-        self.proc = subprocess.Popen(kagami_cmd(*args), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     env={**os.environ, **(env or {})}, start_new_session=True, text=True)
+        fd, path = tempfile.mkstemp(prefix="kagami-test-", suffix=".log")
+        with os.fdopen(fd, "w"):
+            pass
+        out = open(path, "a")  # the child's: appends, whatever this process reads
+        self._reader = open(path, errors="replace")
+        os.unlink(path)
+        try:
+            self.proc = subprocess.Popen(kagami_cmd(*args), stdout=out, stderr=subprocess.STDOUT,
+                                         env={**os.environ, **(env or {})}, start_new_session=True)
+        finally:
+            out.close()
+
+    def output(self) -> str:
+        """Everything the process printed so far (stdout and stderr)."""
+        self._reader.seek(0)
+        return self._reader.read()
 
     def wait(self, timeout: float) -> tuple[int, str]:
         """(exit code, output); raises AssertionError (after killing it) if it runs past ``timeout``."""
         try:
-            out, _ = self.proc.communicate(timeout=timeout)
+            self.proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
             self.kill()
-            out, _ = self.proc.communicate()
-            raise AssertionError(f"kagami {' '.join(self.args)} did not finish in {timeout} s:\n{out}")
-        return self.proc.returncode, out
+            raise AssertionError(f"kagami {' '.join(self.args)} did not finish in {timeout} s:\n{self.output()}")
+        return self.proc.returncode, self.output()
 
     def kill(self) -> None:
         """SIGTERM (so `kagami up` stops its children and frees their ports), SIGKILL after 8 s."""
