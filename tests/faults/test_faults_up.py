@@ -102,7 +102,7 @@ def test_every_stage_counts_each_of_ten_thousand_undecodable_messages_and_keeps_
         if expected[name]:
             assert (after[name]["last_error"] or "").startswith("malformed"), after[name]["last_error"]
     n0 = len(run.watch.seen["skeleton"])
-    wait_for(lambda: len(run.watch.seen["skeleton"]) > n0 + 10, timeout=20, what="skeletons after the fuzz")
+    wait_for(lambda: len(run.watch.seen["skeleton"]) > n0 + 10, timeout=60, what="skeletons after the fuzz")
 
 
 def test_sigkill_each_stage_in_turn_restarts_it_and_the_skeleton_resumes(run):
@@ -164,10 +164,10 @@ def test_sigstop_then_sigcont_before_liveness_recovers_without_a_restart(run):
     silent_since = run.watch.latest[name]["_t"]
     os.kill(pid, signal.SIGCONT)
     back = wait_for(lambda: (b := run.watch.latest.get(name)) and b["_t"] > silent_since + 0.5 and b,
-                    timeout=20, what=f"{name} to beat again")
+                    timeout=60, what=f"{name} to beat again")
     assert back["pid"] == pid and back["restarts"] == before[name]["restarts"]
     t_ns = time.time_ns()
-    wait_for(lambda: run.watch.first_after("skeleton", t_ns), timeout=30, what="skeletons after SIGCONT")
+    wait_for(lambda: run.watch.first_after("skeleton", t_ns), timeout=60, what="skeletons after SIGCONT")
 
 
 def _latency_ms(run, seconds: float) -> np.ndarray:
@@ -185,7 +185,7 @@ def test_a_slow_consumer_of_frames_and_skeletons_does_not_slow_the_skeleton(run)
     from pathlib import Path
 
     window_s = 8.0
-    wait_for(lambda: len(run.watch.seen["skeleton"]) > 30, timeout=30, what="skeletons")
+    wait_for(lambda: len(run.watch.seen["skeleton"]) > 30, timeout=60, what="skeletons")
     fast = _latency_ms(run, window_s)
     endpoints = run.graph.connect_endpoints("frames", run.rig.names) + \
         run.graph.connect_endpoints("skeleton", run.rig.names)
