@@ -5,6 +5,8 @@ late performer, or a video folder (a lossy replay), and prints per label the sha
 where the truth is visible in two views that the effector is reported, label accuracy, 3D RMS and
 the frames until the first reported face, beside the same figures for the scripted scenes
 (``--scenario``, default tea) on the same rig over the same number of frames, measured in the same run.
+A video folder exported from a scripted scene is compared with that scene rendered live (the
+replay should give the live figures; its ``truth.jsonl`` names the scene).
 With three cameras or more, each run also shows its figures over the frames the first two cameras
 both see (the frames ``--n-cameras 2`` counts): adding a camera compared on the same frames.
 """
@@ -55,21 +57,24 @@ def _line(name: str, st, out, goals: bool = True) -> list[str]:
 def main(args, out) -> int:
     """The 3D report for parsed ``kagami bench tracker`` arguments (see bench.py)."""
     from kagami.studio.captured import Placement
-    from kagami.studio.studio import Studio
+    from kagami.studio.studio import SCENARIOS, Studio
     runs = []
+    scenarios = args.scenario or ["tea"]
     if args.video:
         src = FrameSourceAdapter(args.video)
         runs.append((f"video {src.src.folder.name}", src, src.rig))
         rig = src.rig
+        if not args.scenario and src.scenario in SCENARIOS:
+            scenarios = [src.scenario]    # the replay beside its scene live
     else:
         rig = chain_rig(args.cameras, args.n_cameras)
         place = Placement.parse(args.place, args.enter)
-        what = f"motion {args.motion}" if args.motion else f"{(args.scenario or ['tea'])[0]} placed"
-        st = Studio(rig, (args.scenario or ["tea"])[0], seed=args.seed, motion=args.motion, place=place)
+        what = f"motion {args.motion}" if args.motion else f"{scenarios[0]} placed"
+        st = Studio(rig, scenarios[0], seed=args.seed, motion=args.motion, place=place)
         runs.append((what.split("/")[-1][:28], st, rig))
     n_max = args.frames or min(s.n_frames for _, s, _ in runs)
     options = parse_assignments(args.set, "--set")      # tracker option overrides (they were ignored here)
-    for scen in args.scenario or ["tea"]:
+    for scen in scenarios:
         runs.append((f"{scen} (scripted)", Studio(rig, scen, seed=args.seed), rig))
     print(f"whole chain (tracker -> triangulator core) on {len(rig)} cameras ({rig.source}); goals: "
           f"reported >= 95 % of the frames visible in two views, label >= 99 %, RMS <= 1.5 cm, first "

@@ -75,6 +75,8 @@ class FrameSourceAdapter:
         from kagami.capture.video import VideoFolderSource
         self.src = VideoFolderSource(folder, verify=False)
         self.rig, self.n_frames = self.src.rig, self.src.n_frames
+        # the studio scenario its truth says it was rendered from (a `kagami studio export`), or None
+        self.scenario = next(iter(self.src.truth.values()), {}).get("scenario")
 
     def frame(self, i: int):
         tick = self.src.read()
