@@ -45,6 +45,11 @@ log = logging.getLogger(__name__)
 LABELS = EFFECTORS
 FACE, LEFT, RIGHT = 0, 1, 2
 INF = 1e9
+# while the facing is unknown, a hand taken on priors pays this for a blob the other hand's track
+# continues on (1.25 m off on the CMU clip, the climber's back turned, with another change tried: a
+# left-hand track missing for a frame took the right hand leaving at the border, whose track's miss
+# cost little there; both views then held the hands swapped for 300 frames)
+OTHER_HAND_CLAIM_COST = 6.0
 FACE_UNPLACED_FRAMES = 2   # a face track a merge cannot place this many frames in a row is dropped
 BLOB_CONF = 0.9            # a blob's report
 BORDER_CONF = 0.5          # one cut by the image border (its centroid lies inward of the part's)
@@ -259,9 +264,11 @@ class LabelTracker:
         single = np.full((3, k + 1), INF)
         shared = np.full((3, k + 1), INF)
         areas = np.zeros(3)
+        cont = np.full((3, k), INF)      # as a continuation of the track (its prediction, its size)
+        retake = np.full((3, k), INF)    # taken (again) on the priors
         for t, tr in enumerate(self.tracks):
             if tr.lost(self.lost_after):
-                single[t, 1:] = self._acquire_cost(t, c, a, moving, elong, border, gated)
+                retake[t] = self._acquire_cost(t, c, a, moving, elong, border, gated)
                 single[t, 0] = shared[t, 0] = 4.0
                 continue
             pred = tr.predict()
@@ -270,7 +277,7 @@ class LabelTracker:
             d2 = np.sum((c - pred) ** 2, axis=1) / sig**2
             area_cost = (np.log(a / tr.area) / 0.45) ** 2
             area_cost = np.where((border > 0) | tr.border, 0.2 * area_cost, area_cost)   # partly out of view
-            single[t, 1:] = np.where(d2 < 60, d2 + area_cost, INF)
+            cont[t] = np.where(d2 < 60, d2 + area_cost, INF)
             # distance from the prediction to the blob's box (0 inside) for a shared blob
             dx = np.maximum(0, np.maximum(boxes[:, 0] - pred[0], pred[0] - boxes[:, 0] - boxes[:, 2]))
             dy = np.maximum(0, np.maximum(boxes[:, 1] - pred[1], pred[1] - boxes[:, 1] - boxes[:, 3]))
@@ -281,9 +288,15 @@ class LabelTracker:
                 # placed member of a merge only if that beats a poor continuation clearly)
                 acq = self._acquire_cost(t, c, a, moving, elong, border, gated, side=not tr.merged)
                 extra = 1.0 if (tr.hidden or tr.missing) else 4.0
-                single[t, 1:] = np.minimum(single[t, 1:], acq + extra)
+                retake[t] = acq + extra
             single[t, 0] = shared[t, 0] = 1.0 if self._leaving(tr, pred) else 9.0
             areas[t] = tr.area
+        if self.facing_unknown:
+            # no side cue: what tells the hands apart is each track's continuity, so a blob the
+            # other hand's track continues on is that hand's, not one to take on priors
+            for t, other in ((LEFT, RIGHT), (RIGHT, LEFT)):
+                retake[t] = retake[t] + np.where(cont[other] < 12, OTHER_HAND_CLAIM_COST, 0.0)
+        single[:, 1:] = np.minimum(cont, retake)
         # a blob a merged, hidden or just missed track could take, that nobody takes: a merge split
         unexplained = np.zeros(k)
         for t, tr in enumerate(self.tracks):

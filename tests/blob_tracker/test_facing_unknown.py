@@ -55,3 +55,18 @@ def test_the_facing_is_unknown_exactly_while_no_camera_tracks_the_face():
     hold(states["cam2"].tracker, states["cam2"].tracker.tracks[0], (320.0, 150.0), 900.0, 30.0)
     cross.after_step("cam0", 1, dict(none), states)
     assert not any(s.tracker.facing_unknown for s in states.values())
+
+
+def test_a_hand_just_missed_does_not_take_the_blob_the_other_hand_follows_out_of_view():
+    """The same, with the left-hand track missing for a frame instead of lost (seen 1.25 m off on the
+    CMU clip, the climber's back turned, with another change tried there: it took the right hand
+    leaving at the border, and both views then held the hands swapped for 300 frames). With no side
+    cue, the blob is the one of the track that continues on it."""
+    tracker = _back_turned(True)
+    tracker.tracks[LEFT].missing = 1
+    right = tracker.tracks[RIGHT]
+    hold(tracker, right, (400.0, 470.0), 110.0, 12.0)
+    right.vel, right.border = np.array([0.0, 4.0]), True
+    out = tracker.step(round_blobs([(400.0, 474.0, 5.0)]), gated=False)
+    assert out["left_hand"] is None
+    assert out["right_hand"] is not None and out["right_hand"]["centroid"][1] > 470
