@@ -125,17 +125,15 @@ class KagamiProcess:
 
     def __init__(self, *args: str, env: dict | None = None):
         self.args = args
-        fd, path = tempfile.mkstemp(prefix="kagami-test-", suffix=".log")
-        with os.fdopen(fd, "w"):
-            pass
-        out = open(path, "a")  # the child's: appends, whatever this process reads
+        fd, path = tempfile.mkstemp(prefix="kagami-test-", suffix=".log")   # the child writes to fd
         self._reader = open(path, errors="replace")
         os.unlink(path)
+        self.started = time.monotonic()
         try:
-            self.proc = subprocess.Popen(kagami_cmd(*args), stdout=out, stderr=subprocess.STDOUT,
+            self.proc = subprocess.Popen(kagami_cmd(*args), stdout=fd, stderr=subprocess.STDOUT,
                                          env={**os.environ, **(env or {})}, start_new_session=True)
         finally:
-            out.close()
+            os.close(fd)
 
     def output(self) -> str:
         """Everything the process printed so far (stdout and stderr)."""

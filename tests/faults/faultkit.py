@@ -19,6 +19,7 @@ from kagami.runtime.messages import decode
 from kagami.runtime.options import known_keys
 from kagami.runtime.paths import config_dir
 from kagami.runtime.service_main import load_service_module
+from kagami.runtime.testing import KagamiProcess, stop_process_group
 
 ROOT = config_dir().parent
 
@@ -104,31 +105,12 @@ class BusWatch:
         self.thread.join(5)
 
 
-class Up:
-    """``kagami up`` as a child process whose output goes to a file (a long run must never block on
-    a full pipe); ``kill()`` stops it as Ctrl-C would, then for good."""
+class Up(KagamiProcess):
+    """``kagami up --no-table ARGS`` as a child process (its output to a file, read by ``output()``:
+    see :class:`KagamiProcess`); ``kill()`` stops it as Ctrl-C would, then for good after 10 s."""
 
-    def __init__(self, log_path: Path, *args: str, env: dict | None = None):
-        import os
-        import subprocess
-
-        from kagami.runtime.testing import kagami_cmd
-
-        self.log_path = log_path
-        self._out = open(log_path, "w")
-        self.started = time.monotonic()
-        self.proc = subprocess.Popen(kagami_cmd("up", "--no-table", *args), stdout=self._out,
-                                     stderr=subprocess.STDOUT, env={**os.environ, **(env or {})},
-                                     start_new_session=True)
-
-    def output(self) -> str:
-        return self.log_path.read_text(errors="replace")
-
-    def wait(self, timeout: float) -> int:
-        return self.proc.wait(timeout=timeout)
+    def __init__(self, *args: str, env: dict | None = None):
+        super().__init__("up", "--no-table", *args, env=env)
 
     def kill(self) -> None:
-        from kagami.runtime.testing import stop_process_group
-
         stop_process_group(self.proc, grace_s=10.0)
-        self._out.close()

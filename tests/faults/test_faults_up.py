@@ -56,7 +56,7 @@ def run(tmp_path_factory):
         fuzz[family] = Publisher(endpoint, hwm=4 * N_GARBAGE)
         env[_env_key(family)] = ",".join(graph.connect_endpoints(family, rig.names) + [endpoint])
     watch = BusWatch(graph, rig.names)
-    up = Up(tmp / "up.log", "--pipeline", str(path), "--duration", "400", env=env)
+    up = Up("--pipeline", str(path), "--duration", "400", env=env)
     try:
         first = wait_for(lambda: watch.seen["skeleton"] and watch.seen["skeleton"][0], timeout=90,
                          what="the first skeleton")

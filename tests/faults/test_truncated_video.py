@@ -24,10 +24,10 @@ def test_a_video_truncated_mid_run_ends_the_run_clearly_and_leaves_a_valid_recor
     data = (folder / "cam1.avi").read_bytes()
     (folder / "cam1.avi").write_bytes(data[: len(data) // 2])   # about frame 60 of 120
     path = write_pipeline(tmp_path / "pipeline.yaml", PORT_OFFSET)
-    up = Up(tmp_path / "up.log", "--pipeline", str(path), "--source", f"video:{folder}", "--set",
+    up = Up("--pipeline", str(path), "--source", f"video:{folder}", "--set",
             "capture.verify=false", "--record", str(tmp_path / "run.mcap"), "--duration", "90")
     try:
-        code = up.wait(timeout=120)
+        code, _ = up.wait(timeout=120)
     finally:
         up.kill()
     out = up.output()
