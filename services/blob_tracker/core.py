@@ -175,8 +175,29 @@ class CameraTracker:
         self._restart_background()
         if self.face_confirmed is None or self.frames - self.face_confirmed > 5:
             self.tracker.reset()      # what it tracked under the old model may have been clutter
-            self.keep = None          # (a face another view confirmed just now is kept, hands too)
+            self.keep = None          # (a face another view confirmed just now is kept)
+        else:
+            self._forget_clutter_hands(self.last_seg)
         log.info("%s: skin model adopted from %s", self.camera.name, name)
+
+    def _forget_clutter_hands(self, seg) -> None:
+        """A hand track whose blob in ``seg`` (the frame its assignment was made on) is mostly not
+        skin under the model just learned followed clutter of the earlier model's colour: it is
+        forgotten, and re-acquired under this one (cam1 of the room rig followed a still 340 px
+        patch of furniture for 10 frames; its size then refused the 17 px hand every other frame)."""
+        if seg is None or not self.skin.seeded:
+            return
+        mask = self.skin.threshold_mask(self.skin.probability(seg.small))
+        for t in (1, 2):
+            k = self.tracker.assigned[t]
+            if k < 0 or k >= len(seg.candidates):
+                continue
+            comp = seg.labels == seg.candidates[k].index
+            if np.count_nonzero(mask[comp]) < 0.5 * np.count_nonzero(comp):
+                log.info("%s: %s track dropped: its blob at %s is not skin under the model just learned",
+                         self.camera.name, self.tracker.tracks[t].label,
+                         np.round(seg.candidates[k].centroid, 1).tolist())
+                self.tracker.forget(t)
 
     def _restart_background(self) -> None:
         """A model learned after the background settled: the background starts again, so its
@@ -225,6 +246,7 @@ class CameraTracker:
                     return
                 self.seeding = "final"
                 self._restart_background()
+                self._forget_clutter_hands(seg)
                 log.info("%s: skin model seeded from the face blob at %s (frame %d)", self.camera.name,
                          np.round(face.pos, 1).tolist(), self.frames)
             return

@@ -170,6 +170,11 @@ class LabelTracker:
                 tr.pos, tr.missing, tr.area, tr.settled = None, 10**6, 0.0, 0
                 log.info("%s track dropped: %.2f m on the wrong side of the body's midline", tr.label, lat)
 
+    def forget(self, t: int) -> None:
+        """Forget track ``t`` (re-acquired from the priors; its track id is not reused)."""
+        self.tracks[t] = Track(LABELS[t])
+        self.assigned[t] = -1
+
     def reset(self) -> None:
         """Forget every track (labels are re-acquired from the priors; track ids keep counting)."""
         self.tracks = [Track(lab) for lab in LABELS]
