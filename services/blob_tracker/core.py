@@ -33,7 +33,7 @@ from .segment import Segmenter
 from .seeding import dominant_skin
 from .skin import SkinModel
 from .merge import is_clean
-from .tracker import LABELS, LabelTracker, face_prior, lateral_fn, side_sign
+from .tracker import LABELS, LEFT, RIGHT, LabelTracker, face_prior, lateral_fn, side_sign
 from .views import working_size
 
 UNCONFIRMED_FRAMES = 30   # a face track no second view confirmed this long is not trusted (face_search)
@@ -188,7 +188,7 @@ class CameraTracker:
         if seg is None or not self.skin.seeded:
             return
         mask = self.skin.threshold_mask(self.skin.probability(seg.small))
-        for t in (1, 2):
+        for t in (LEFT, RIGHT):
             k = self.tracker.assigned[t]
             if k < 0 or k >= len(seg.candidates):
                 continue
