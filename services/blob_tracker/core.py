@@ -121,7 +121,7 @@ class CameraTracker:
             self._seed_from_prior(self.segmenter.small(image))
         gated = self.skin.seeded and self.background.ready
         keep = self.keep
-        if self._prior_keep is not None and self.tracker.tracks[0].lost(self.tracker.lost_after):
+        if self._prior_keep is not None and not self.tracker.tracks_face:
             keep = self._prior_keep if keep is None else cv2.bitwise_or(keep, self._prior_keep)
         seg = self.segmenter.segment(image, keep=keep, gate=gated, hold=self.keep)
         t1 = time.perf_counter()

@@ -29,7 +29,7 @@ class CrossView:
         """Run the checks for camera ``name``'s ``blobs`` of ``tick`` (corrected or filled in
         place); the counter names of what happened (for the service's status)."""
         events = []
-        unknown = all(st.tracker.tracks[0].lost(st.tracker.lost_after) for st in states.values())
+        unknown = not any(st.tracker.tracks_face for st in states.values())
         for st in states.values():     # the side-of-body test assumes a user facing the cameras
             st.tracker.facing_unknown = unknown
         if self.agreement is not None:

@@ -110,7 +110,7 @@ def _looking(tracker, cameras: int) -> bool:
     second view confirmed lately.  Not the latter while its background is young: confirmation
     waits for a settled one, and a face track at the face prior then is the seated user's, which a
     search on early motion (a hand raised to head height) must not move."""
-    if tracker.tracker.tracks[0].lost(tracker.tracker.lost_after):
+    if not tracker.tracker.tracks_face:
         return True
     return cameras >= 2 and tracker.background.ready and unconfirmed(tracker)
 

@@ -128,6 +128,11 @@ class LabelTracker:
         # yet): which way the user faces is unknown, and so is which side of the body is whose
         self.facing_unknown = False
 
+    @property
+    def tracks_face(self) -> bool:
+        """This camera follows the face (its track is not lost)."""
+        return not self.tracks[FACE].lost(self.lost_after)
+
     def new_track_id(self) -> int:
         """The next unused track id of this camera (a track started afresh)."""
         self._next_id += 1
@@ -196,7 +201,7 @@ class LabelTracker:
         it puts the climber, turned away: both views re-acquired the hands swapped, labels 70 %),
         and a lost track must not take a blob the other hand's track is following out of view."""
         face = self.tracks[FACE]
-        face_ok = not face.lost(self.lost_after)
+        face_ok = self.tracks_face
         if t == FACE:
             # within a few face widths of where it was last seen, or of where it is expected (the
             # face prior: a user who turned away for seconds may turn back anywhere near either),
@@ -238,7 +243,7 @@ class LabelTracker:
         """[(uv full-res px, area px)] where the face is (its track), or, while the track is lost,
         where it may be: the face prior, and where it was last seen (a user who turned away)."""
         face = self.tracks[FACE]
-        if not face.lost(self.lost_after):
+        if self.tracks_face:
             return [(face.pos, face.area)]
         places = [(self.prior_uv, self.prior_area)]
         if face.pos is not None and face.area > 0:
@@ -425,7 +430,7 @@ class LabelTracker:
         left, right = self.tracks[LEFT], self.tracks[RIGHT]
         if (self.lateral is None or left.pos is None or right.pos is None
                 or left.lost(self.lost_after) or right.lost(self.lost_after)
-                or self.tracks[FACE].lost(self.lost_after)):
+                or not self.tracks_face):
             self._crossed = 0
             return False
         lat = self.lateral(np.array([left.pos, right.pos]))
