@@ -126,6 +126,8 @@ class HandRelink:
                 if (here is None) == (there is None):
                     continue                    # neither view, or both, could be the wrong one
                 wrong, k, out = (name, here, blobs) if here is not None else (other, there, None)
+                if self._corroborated(wrong, hand, tick, states, name, other):
+                    continue
                 prev, n, last = self._votes.get((wrong, hand), (-1, 0, -1))
                 n = n + 1 if prev == k and last == tick - 1 else 1
                 self._votes[(wrong, hand)] = (k, n, tick)
@@ -136,17 +138,36 @@ class HandRelink:
                     moved += 1
         return moved
 
+    def _corroborated(self, cam: str, hand: str, tick: int, states: dict, *pair: str) -> bool:
+        """Camera ``cam``'s clean report of ``hand`` on ``tick`` meets (within ``near_m``) that of a
+        third faceless camera (not one of ``pair``): two views agree on it, the one they disagree
+        with is the wrong one (the CMU clip where it puts the climber, 3 cameras: cam2's left-hand
+        track had taken the face while cam0's and cam1's held the left hand)."""
+        t, own, mine = self.faceless[cam]
+        if hand not in mine:
+            return False
+        for third, (t3, own3, theirs) in self.faceless.items():
+            if third in pair or t3 != tick or third not in states or hand not in theirs:
+                continue
+            if ray_gap(states[cam].camera, own[hand][None], states[third].camera,
+                       own3[hand][None])[0] <= self.near_m:
+                return True
+        return False
+
     def _lonely(self, state, hand: str, other_state, other_px: np.ndarray) -> int | None:
-        """The index of the one candidate of ``state``'s view, held by neither the face nor the
-        other hand, whose ray meets the other view's report ``other_px`` of ``hand`` (within
-        ``near_m``, the next best ``unique`` x and ``margin_m`` farther), when this view's own report
-        of ``hand`` is not on it; else None."""
+        """The index of the one candidate of ``state``'s view not held by the other hand whose ray
+        meets the other view's report ``other_px`` of ``hand`` (within ``near_m``, the next best
+        ``unique`` x and ``margin_m`` farther), when this view's own report of ``hand`` is not on
+        it; else None.  A blob this view's face track holds counts: neither view sees the face, and
+        a face track re-acquired while the user turned away takes what it finds near the head (the
+        CMU clip where it puts the climber, 2 cameras: cam1's face track held the right hand for 19
+        frames while the right-hand track held the ear the face track had followed)."""
         seg, held = state.last_seg, state.tracker.assigned
         if seg is None or not seg.candidates:
             return None
         t = LABELS.index(hand)
         other_hand = LABELS.index(HANDS[1 - HANDS.index(hand)])
-        cands = [k for k in range(len(seg.candidates)) if k not in (held[0], held[other_hand])]
+        cands = [k for k in range(len(seg.candidates)) if k != held[other_hand]]
         if not cands:
             return None
         px = np.array([seg.candidates[k].centroid for k in cands], float)
@@ -263,6 +284,12 @@ class HandRelink:
         t = LABELS.index(hand)
         other = LABELS.index(HANDS[1 - HANDS.index(hand)])
         cand = state.last_seg.candidates[k]
+        if tracker.assigned[0] == k:         # a face track that took this hand (see :meth:`_lonely`)
+            log.info("%s: face track dropped: its blob at %s is the %s", name,
+                     np.round(cand.centroid, 0).tolist(), hand)
+            tracker.forget(0)
+            if blobs is not None:
+                blobs["face"] = None
         if tracker.assigned[other] == k:     # (moved itself just after, when both hands move)
             trk = tracker.tracks[other]
             trk.pos, trk.missing, trk.area, trk.settled = None, 10**6, 0.0, 0

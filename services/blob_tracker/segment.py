@@ -83,6 +83,26 @@ def components(mask: np.ndarray):
     return cv2.connectedComponentsWithStatsWithAlgorithm(mask, 8, cv2.CV_32S, cv2.CCL_GRANA)
 
 
+def restore_held(raw: np.ndarray, opened: np.ndarray, hold: np.ndarray, min_px: int = 4) -> np.ndarray:
+    """``opened`` (the (h, w) uint8 skin mask ``raw`` after its 3x3 opening) with the blobs of
+    ``raw`` that the opening erased whole put back, where they overlap ``hold`` (a track's region
+    last frame).  The opening removes specks of noise, and with them a hand 2-3 px wide (a far
+    camera's hand edge-on: the CMU clip where it puts the climber, 11-15 px, for 8 frames); a
+    blob where a hand was tracked a frame ago is that hand, not noise."""
+    n, labels, stats, _ = components(raw)
+    if n <= 1:
+        return opened
+    touched = np.zeros(n, bool)
+    touched[np.unique(labels[hold > 0])] = True
+    near = cv2.dilate(opened, _K5, iterations=2)    # (what survived, and what the closing joins to it)
+    touched[np.unique(labels[near > 0])] = False
+    touched[0] = False
+    touched[1:] &= stats[1:, cv2.CC_STAT_AREA] >= min_px
+    if not touched.any():
+        return opened
+    return cv2.bitwise_or(opened, (touched[labels] * 255).astype(np.uint8))
+
+
 def moments_blob(mask: np.ndarray, offset=(0.0, 0.0), unit: float = 1.0):
     """Centroid, area, orientation and elongation of a binary mask from its image moments.
 
@@ -165,8 +185,10 @@ class Segmenter:
             mask = cv2.bitwise_and(skin, allowed)
         else:
             mask = skin
-        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _K3)
-        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _K5)
+        opened = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _K3)
+        if hold is not None and gate and self.background.ready:
+            opened = restore_held(mask, opened, hold)
+        mask = cv2.morphologyEx(opened, cv2.MORPH_CLOSE, _K5)
         n, labels, stats, cents = components(mask)
         unit = 1.0 / self.scale
         shift = 0.5 * (unit - 1.0)             # half-res pixel centre -> full-res coordinates

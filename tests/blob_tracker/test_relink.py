@@ -181,3 +181,52 @@ def test_a_track_already_on_the_blob_the_rays_meet_is_not_moved_again():
         relink.after_step("cam0", tick, _guide(rig["cam0"]), states)
         assert relink.after_step("cam1", tick, blobs, states) == 0
     assert blobs["right_hand"] is None and states["cam1"].tracker.tracks[2].track_id == ids
+
+
+def _faceless_pair(rig, cam1_parts: dict, cam1_held: list):
+    """cam0 sees neither the face nor anything but the hands, both held cleanly; cam1 as given."""
+    good, good_blobs = _view(rig["cam0"], {"left": LEFT, "right": RIGHT}, [None, "left", "right"])
+    bad, bad_blobs = _view(rig["cam1"], cam1_parts, cam1_held)
+    return {"cam0": good, "cam1": bad}, good_blobs, bad_blobs
+
+
+def test_with_no_view_seeing_the_face_a_face_track_on_the_other_views_hand_gives_it_up():
+    """The CMU clip where it puts the climber, 2 cameras, the back turned to both: cam1's face track,
+    re-acquired while the user faced away, took the right hand, and the right-hand track the ear
+    the face track had followed (19 frames without a right hand).  The right-hand track moves to
+    the blob cam0's right hand meets, and the face track lets it go."""
+    rig = _rig()
+    ear = HEAD_BACK + np.array([0.07, 0.0, 0.0])
+    states, good_blobs, bad_blobs = _faceless_pair(rig, {"left": LEFT, "right": RIGHT, "ear": ear},
+                                                   ["right", "left", "ear"])
+    bad_blobs["face"]["area"] = 60.0       # a hand's size: a face turned away, not one cam1 sees
+    relink = HandRelink()
+    moved = []
+    for tick in (1, 2):
+        relink.after_step("cam0", tick, dict(good_blobs), states)
+        blobs = dict(bad_blobs)
+        moved.append(relink.after_step("cam1", tick, blobs, states))
+    assert moved == [0, 1]
+    bad = states["cam1"].tracker
+    assert bad.assigned == [-1, 0, 1], "the right hand on its blob, the face track let go"
+    assert blobs["face"] is None and bad.tracks[0].pos is None
+    assert np.linalg.norm(np.asarray(blobs["right_hand"]["centroid"]) - rig["cam1"].project(RIGHT[None])[0]) < 0.5
+
+
+def test_a_hand_report_a_third_view_agrees_with_is_not_moved():
+    """The CMU clip where it puts the climber, 3 cameras: cam2's left-hand track had taken the face,
+    cam0's and cam1's held the left hand.  cam1's face track holds the head, which cam2's "left
+    hand" ray meets: cam1 is not the wrong view (cam0 agrees with its left hand), and nothing moves."""
+    rig = _rig()
+    states, good_blobs, bad_blobs = _faceless_pair(rig, {"left": LEFT, "right": RIGHT, "head": FACE},
+                                                   ["head", "left", "right"])
+    bad_blobs["face"]["area"] = 60.0       # the ear of a head turned away: no face cam1 sees
+    odd, odd_blobs = _view(rig["cam2"], {"face": FACE, "right": RIGHT}, [None, "face", "right"])
+    states["cam2"] = odd
+    relink = HandRelink()
+    for tick in (1, 2, 3):
+        relink.after_step("cam0", tick, dict(good_blobs), states)
+        relink.after_step("cam1", tick, dict(bad_blobs), states)
+        relink.after_step("cam2", tick, dict(odd_blobs), states)
+    assert states["cam1"].tracker.assigned == [2, 0, 1], "cam1, which cam0 agrees with, is left alone"
+    assert states["cam0"].tracker.assigned[1:] == [0, 1]
