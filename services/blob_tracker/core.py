@@ -92,6 +92,7 @@ class CameraTracker:
         self.auto = skin is None
         self.seeding = "final" if skin is not None else "none"   # none | tentative | final
         self._seeded_at = 0
+        self.found_tentative = False     # the tentative model is the colour where the face search found it
         self.background = BackgroundModel(o.bg_threshold, o.bg_rate)
         self.scale, self.min_area_px = working_size(camera, o.scale, o.min_area_px, o.min_face_px)
         self.segmenter = Segmenter(self.skin, self.background, self.scale, self.min_area_px,
@@ -280,7 +281,7 @@ class CameraTracker:
                        int(1.5 * np.sqrt(prior[1] / np.pi) * sc) + 2, 255, -1)
             self._prior_keep = disc
         if self.auto and self.seeding != "final" and self.last_seg is not None:
-            self._seed_from_prior(self.last_seg.small)
+            self._seed_from_prior(self.last_seg.small, found=True)
         return True
 
     def centre_body(self, face_point: np.ndarray, move_m: float = 0.05) -> None:
@@ -301,9 +302,9 @@ class CameraTracker:
         if first:
             self.tracker.drop_wrong_side_hands()
 
-    def _seed_from_prior(self, small: np.ndarray) -> None:
+    def _seed_from_prior(self, small: np.ndarray, found: bool = False) -> None:
         """Tentative model from the colour that dominates where the face prior puts the face (the
-        calibrated rest pose, or where the whole-image search found it)."""
+        calibrated rest pose, or, ``found``, where the whole-image search found it)."""
         (u, v), area = self.tracker.prior_uv, self.tracker.prior_area
         s = self.segmenter.scale
         shift = 0.5 * (1.0 / s - 1.0)
@@ -321,8 +322,20 @@ class CameraTracker:
             return
         self.seeding = "tentative"
         self._seeded_at = self.frames
-        log.info("%s: tentative skin model from the colour at the calibrated face position %s",
-                 self.camera.name, np.round([u, v], 1).tolist())
+        self.found_tentative = found
+        log.info("%s: tentative skin model from the colour at the %s face position %s", self.camera.name,
+                 "found" if found else "calibrated", np.round([u, v], 1).tolist())
+
+    def adopt_tentative(self, donor: SkinModel, name: str = "?") -> None:
+        """Take another camera's tentative model, learned where the face search found the face, as
+        this camera's tentative one: a camera whose calibrated face position showed no skin-like
+        colour otherwise stays on the fixed rule, whose face blob takes in the neck and a hand
+        beside it until a final model comes (the CMU clip where it puts the climber: cam1's face
+        blob 220 px against 120, 3 px off, the face 5-6 cm off in 3D for 4 frames)."""
+        self.skin.skin, self.skin.scene = donor.skin.copy(), donor.scene.copy()
+        self.skin._rebuild()
+        self.seeding, self._seeded_at, self.found_tentative = "tentative", self.frames, False
+        log.info("%s: tentative skin model adopted from %s", self.camera.name, name)
 
     def _refresh(self, seg, blobs) -> None:
         good = [seg.candidates[k].index for t, k in enumerate(self.tracker.assigned)
@@ -337,13 +350,21 @@ class CameraTracker:
 
 
 def share_skin(states: dict) -> None:
-    """Cameras still learning their skin model (``auto``) adopt the first learned one of the others.
+    """Cameras still learning their skin model (``auto``) adopt the first learned one of the others;
+    until one is learned, cameras with no model at all adopt a tentative one seeded where the face
+    search found the face (:meth:`CameraTracker.adopt_tentative`).
 
     Args:
         states: camera name -> :class:`CameraTracker` served by one process.
     """
     donors = [(n, s) for n, s in states.items() if s.auto and s.seeding == "final"]
     if not donors:
+        found = [(n, s) for n, s in states.items()
+                 if s.auto and s.seeding == "tentative" and s.found_tentative]
+        if found:
+            for n, s in states.items():
+                if s.auto and s.seeding == "none":
+                    s.adopt_tentative(found[0][1].skin, found[0][0])
         return
     name, donor = donors[0]
     for n, s in states.items():

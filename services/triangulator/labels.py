@@ -115,6 +115,8 @@ def _best_permutation(triangulator, cameras, px, conf, seen, v, max_px, ratio, p
         if checked is None:
             continue
         e, left_out = checked
+        if any(np.isnan(err[p, perm[p]]) and err[p, p] <= POINT_SLACK * max_px for p in e):
+            continue                 # near the others' point for its own label: two rays that meet do not move it
         on_points = sum(np.isfinite(err[p, perm[p]]) for p in e)
         if not e or any(np.isfinite(own[p]) and own[p] <= max_px for p in left_out):
             continue

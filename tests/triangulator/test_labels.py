@@ -331,3 +331,28 @@ def test_the_one_view_with_a_face_is_still_corrected_when_its_face_is_on_a_hand(
             assert np.linalg.norm(tri.points[p] - t[p]) < 0.025
         assert not tri.present[0] or np.linalg.norm(tri.points[0] - t[0]) < 0.025
     assert core.relabelled_views == 20
+
+
+def test_a_face_blob_a_hand_beside_it_pulls_off_is_not_taken_for_that_hand():
+    """The CMU clip centred, 3 cameras, start-up (frames 5 and 7, issue 9): the left hand is held
+    beside the face; cam0 does not see it apart (no left-hand track yet), its face blob takes the
+    hand in and lies 3-4 px off, toward it; cam1 sees face and hand apart.  cam0's face ray meets
+    cam1's left-hand ray (cam0 and cam1 side by side: any point along the epipolar line), and moving
+    cam0's face to the left hand made a left hand 18 cm off.  Two rays that meet by chance do not
+    move a blob that near the others' point for its own label."""
+    rig = CameraRig.load(config_dir() / "cameras" / "room3.yaml")
+    rng = np.random.default_rng(11)
+    core = EffectorsCore(rig)
+    edit = {"cam0": {"left_hand": None, "right_hand": None}, "cam2": {"left_hand": None, "right_hand": None}}
+    wrong = 0
+    for _ in range(20):
+        t = TRUTH + rng.normal(0.0, 0.02, TRUTH.shape)
+        t[1] = t[0] + (0.13, 0.0, -0.02)                  # the left hand beside the face
+        blobs = _views(rig, t, edit, rng, noise_px=0.3)
+        px0 = rig["cam0"].project(t)
+        towards = (px0[1] - px0[0]) / np.linalg.norm(px0[1] - px0[0])
+        blobs["cam0"][0][0] += 3.5 * towards              # the merged face blob's centroid
+        tri = core.points(blobs)
+        if np.isfinite(tri.points[1]).all() and np.linalg.norm(tri.points[1] - t[1]) > 0.03:
+            wrong += 1
+    assert wrong == 0, f"a left hand over 3 cm off in {wrong} of 20 frames"
