@@ -7,16 +7,19 @@ view's ray through its hand is a segment of this view's image -- its epipolar li
 depths where the ray passes within ``reach_m`` of the face -- and the hand is on it.
 
 :class:`GuidedSearch` looks there, in this view's skin mask before the opening and without the
-motion gate (a still hand has been absorbed by the background): skin components that cross the
-band of ``band_px`` around the segment, that no label this view reports holds and that is not the
-blob both hand tracks share (a merge of the two hands: its centroid is neither's, and with the
-cameras side by side its ray meets the other view's hand ray along the epipolar line, 14 cm off on
-scripted tea in the room rig), of at least ``min_px`` working pixels and smaller than the face; the
-one with most pixels in the band is the hand.  It is reported with ``source: "guided"`` and
-confidence ``confidence`` (the triangulator takes it like any report: its ray meets the guiding
-view's by construction, which is why only a blob no other label explains, of skin, within reach of
-where the hand can be, counts).  Where it can be, tightest first
-(:meth:`GuidedSearch._bound`):
+motion gate (a still hand has been absorbed by the background): skin components that cross the band
+of ``band_px`` around the segment, that no label this view reports holds (nor the rim the opening
+took off it: that is the same hand, its centroid beside the hand's), and that is not the blob both
+hand tracks share (a merge of the two hands: its centroid is neither's, and with the cameras side
+by side its ray meets the other view's hand ray along the epipolar line, 14 cm off on scripted tea
+in the room rig; once one hand is found away from it, it is the other hand's alone and searched for
+that one), of at least ``min_px`` working pixels and smaller than the face; the one with most
+pixels in the band is the hand.  One component found for both hands (two views' guides on one hand,
+one of them mislabelled) goes to the hand whose track in this view was last nearest it, and the
+other hand is looked for elsewhere.  It is reported with ``source: "guided"`` and confidence
+``confidence`` (the triangulator takes it like any report: its ray meets the guiding view's by
+construction, which is why only a blob no other label explains, of skin, within reach of where the
+hand can be, counts).  Where it can be, tightest first (:meth:`GuidedSearch._bound`):
 
 - within ``hand_reach_m`` + ``hand_speed_m`` a tick of the 3D point where two views last met on
   it cleanly, for ``hand_memory`` ticks;
@@ -45,7 +48,7 @@ import cv2
 from .agreement import HANDS, ray_gap, ray_meet
 from .face_search import FACE_AREA_M2
 from .merge import is_clean, report
-from .segment import components
+from .segment import _K5, components
 from .tracker import LABELS, LEFT, RIGHT
 
 
@@ -121,23 +124,56 @@ class GuidedSearch:
             guides.append((other, age, clean, face, reach, head))
         held = state.tracker.assigned
         reported = [k for lab, k in zip(LABELS, held) if k >= 0 and blobs.get(lab) is not None]
-        if held[LEFT] >= 0 and held[LEFT] == held[RIGHT]:
-            reported.append(held[LEFT])   # both hands' merge: its centroid is neither hand's
-        found = 0
+        shared = held[LEFT] if held[LEFT] >= 0 and held[LEFT] == held[RIGHT] else -1
+        if shared >= 0:
+            reported.append(shared)       # both hands' merge: its centroid is neither hand's
+        hits = {}                                  # hand -> (report, (h, w) uint8 mask of its component)
         for lab in missing:
-            for other, age, clean, face, reach, head in guides:
-                if lab not in clean:
-                    continue
-                centre, radius = self._bound(lab, tick, face, reach)
-                if centre is None:
-                    continue
-                hit = self._search(state, lab, states[other].camera, clean[lab], centre,
-                                   self.band_px + age * self.stale_px, radius, head, reported)
-                if hit is not None:
-                    blobs[lab] = hit
-                    found += 1
-                    break
-        return found
+            mask = np.zeros_like(state.last_seg.skin)
+            hit = self._find(state, lab, tick, guides, states, reported, mask)
+            if hit is not None:
+                hits[lab] = (hit, mask)
+        if len(hits) == 2 and np.logical_and(*(m for _, m in hits.values())).any():
+            # one component found for both hands: the hand whose track was last nearest it keeps it
+            keep = min(missing, key=lambda lab: self._track_gap(state, lab, hits[lab][0]))
+            lose = missing[1 - missing.index(keep)]
+            claimed = hits[keep][1].copy()
+            hit = self._find(state, lose, tick, guides, states, reported, claimed)
+            hits = {keep: hits[keep]} | ({lose: (hit, claimed)} if hit is not None else {})
+        if shared >= 0 and len(hits) == 1 and len(missing) == 2:
+            # one hand found away from the blob both tracks share: that blob is the other hand's alone
+            lab = missing[1 - missing.index(next(iter(hits)))]
+            reported.remove(shared)
+            claimed = next(iter(hits.values()))[1].copy()
+            hit = self._find(state, lab, tick, guides, states, reported, claimed)
+            if hit is not None:
+                hits[lab] = (hit, claimed)
+        for lab, (hit, _) in hits.items():
+            blobs[lab] = hit
+        return len(hits)
+
+    @staticmethod
+    def _track_gap(state, lab: str, hit: dict) -> float:
+        """Pixels from where hand ``lab``'s track in this view last was to ``hit``'s centroid (inf
+        for a track never placed)."""
+        pos = state.tracker.tracks[LABELS.index(lab)].pos
+        return float(np.linalg.norm(np.asarray(hit["centroid"]) - pos)) if pos is not None else np.inf
+
+    def _find(self, state, lab: str, tick: int, guides: list, states: dict, reported: list,
+              claimed: np.ndarray) -> dict | None:
+        """Hand ``lab``'s guided report along the first guide that gives one (see :meth:`_search`;
+        ``claimed`` is not searched, and the component found is added to it), or None."""
+        for other, age, clean, face, reach, head in guides:
+            if lab not in clean:
+                continue
+            centre, radius = self._bound(lab, tick, face, reach)
+            if centre is None:
+                continue
+            hit = self._search(state, lab, states[other].camera, clean[lab], centre,
+                               self.band_px + age * self.stale_px, radius, head, reported, claimed)
+            if hit is not None:
+                return hit
+        return None
 
     def _face(self, cam, face_px, other_cam, clean: dict) -> np.ndarray | None:
         """(3,) world face point from this view's and the other view's face rays, or None."""
@@ -211,12 +247,15 @@ class GuidedSearch:
         return pts if len(pts) >= 2 else None           # (a straight line: the points left still lie on it)
 
     def _search(self, state, lab: str, other_cam, px: np.ndarray, face: np.ndarray, band: float,
-                reach: float, head_px: np.ndarray | None = None, held: list | None = None) -> dict | None:
+                reach: float, head_px: np.ndarray | None = None, held: list | None = None,
+                claimed: np.ndarray | None = None) -> dict | None:
         """The guided report of ``lab`` in this view, or None (``head_px``: the guide's face pixel,
         for a view without a face, whose ray no hand found here may pass within ``head_m``;
-        ``held``: the candidates of the labels this view reports, not searched; None: every
-        candidate a track holds -- a face track that holds a hand but reports nothing does not
-        hide it)."""
+        ``held``: the candidates of the labels this view reports, not searched, with the rim the
+        opening took off them (a held hand's fringe is that hand, its centroid close to the hand's);
+        None: every candidate a track holds -- a face track that holds a hand but reports nothing
+        does not hide it; ``claimed``: the (h, w) uint8 working-resolution mask of what was found
+        for the other hand this tick, not searched, and the component found here added to it)."""
         seg = state.last_seg
         line = self._segment(state.camera, other_cam, px, face, reach)
         if line is None:
@@ -238,8 +277,11 @@ class GuidedSearch:
         x0, y0, x1, y1 = max(0, bx - m), max(0, by - m), min(w, bx + bw + m), min(h, by + bh + m)
         skin = seg.skin[y0:y1, x0:x1].copy()
         taken = [seg.candidates[k].index for k in (state.tracker.assigned if held is None else held) if k >= 0]
-        if taken:
-            skin[np.isin(seg.labels[y0:y1, x0:x1], taken)] = 0     # what another label's blob holds
+        if taken:               # what another label's blob holds, with its rim
+            hold = np.isin(seg.labels[y0:y1, x0:x1], taken).astype(np.uint8)
+            skin[cv2.dilate(hold, _K5) > 0] = 0
+        if claimed is not None:
+            skin[claimed[y0:y1, x0:x1] > 0] = 0
         n, comp, stats, cents = components(skin)
         if n < 2:
             return None
@@ -254,6 +296,8 @@ class GuidedSearch:
         centre = (cents[best] + (x0, y0)) * unit + shift
         if head_px is not None and ray_gap(state.camera, centre[None], other_cam, head_px[None])[0] <= self.head_m:
             return None
+        if claimed is not None:
+            claimed[y0:y1, x0:x1][comp == best] = 255
         box = (int((x + x0) * unit), int((y + y0) * unit), int(bw * unit), int(bh * unit))
         track = state.tracker.tracks[LABELS.index(lab)]
         return report(centre, area * unit * unit, box, 0.0, self.confidence, track.track_id, [], source="guided")

@@ -156,3 +156,81 @@ def test_a_blob_both_hands_share_is_not_reported_as_either_hand():
     search.after_step("cam0", 7, guide, states)
     assert search.after_step("cam1", 7, blobs, states) == 0
     assert blobs["left_hand"] is None and blobs["right_hand"] is None
+
+
+def test_the_rim_the_opening_took_off_a_tracked_hand_is_not_found_as_the_other_hand():
+    """The CMU clip turned 25 degrees, 3 cameras: one view had the right hand under the left label,
+    and its ray through it crossed cam0's tracked right hand; the skin the opening took off that
+    hand's rim (a ring round the blob, its centroid the hand's) was reported as the left hand too."""
+    rig = CameraRig.load(config_dir() / "cameras" / "room3.yaml")
+    state, blobs = _far_view(rig["cam1"])
+    uv = rig["cam1"].project(RIGHT[None])[0]
+    cv2.circle(state.last_seg.skin, (int(round(uv[0])), int(round(uv[1]))), 5, 255, -1)   # the raw mask
+    guide = _guide(rig["cam0"])
+    guide["left_hand"] = report(rig["cam0"].project(RIGHT[None])[0], 300.0, (0, 0, 10, 10), 0.0, 0.9, 1, [])
+    states = {"cam1": state, "cam0": CameraTracker(rig["cam0"])}
+    search = GuidedSearch()
+    search.after_step("cam0", 7, guide, states)
+    assert search.after_step("cam1", 7, blobs, states) == 0
+    assert blobs["left_hand"] is None
+
+
+def _two_guides(rig, far, left_guide_at):
+    """``far``'s state (face tracked, no hand blob, a few skin pixels at the right hand), and two
+    other views' clean reports: one with the right hand where it is, one with its left hand at
+    ``left_guide_at`` (world)."""
+    state, blobs = _far_view(rig[far], left_hand_at=RIGHT)
+    state.last_seg.candidates.pop()          # the right hand is only a few pixels here too
+    state.last_seg.labels[state.last_seg.labels == 2] = 0
+    state.last_seg.skin[:] = 0
+    u, v = np.round(rig[far].project(RIGHT[None])[0]).astype(int)
+    state.last_seg.skin[v - 1:v + 2, u - 1:u + 2] = 255
+    fu, fv = np.round(rig[far].project(FACE[None])[0]).astype(int)
+    cv2.circle(state.last_seg.skin, (int(fu), int(fv)), 9, 255, -1)
+    state.tracker.assigned = [0, -1, -1]
+    blobs["right_hand"] = None
+    guides = {}
+    for cam, hands in (("cam0", {"right_hand": RIGHT}), ("cam2", {"left_hand": left_guide_at})):
+        guides[cam] = {lab: report(rig[cam].project(p[None])[0], 300.0, (0, 0, 10, 10), 0.0, 0.9, k, [])
+                       for k, (lab, p) in enumerate((("face", FACE), *hands.items()))}
+    return state, blobs, guides
+
+
+@pytest.mark.parametrize("right_track_was", ["beside it", "never placed"])
+def test_one_component_two_views_guide_both_hands_to_goes_to_one_hand(right_track_was):
+    """The CMU clip turned 25 degrees: cam2 had the right hand under the left label and cam1 the
+    right hand right; cam0, which saw the right hand as a few pixels, reported both hands on them
+    (both rays cross it), and the triangulator made the left hand there.  The hand whose track in
+    this view was last nearest gets it; with no track placed, one hand still does, never both."""
+    rig = CameraRig.load(config_dir() / "cameras" / "room3.yaml")
+    state, blobs, guides = _two_guides(rig, "cam1", left_guide_at=RIGHT)
+    if right_track_was == "beside it":
+        state.tracker.tracks[1].pos = rig["cam1"].project(LEFT[None])[0]
+        state.tracker.tracks[2].pos = rig["cam1"].project(RIGHT[None])[0] + (6.0, 0.0)
+    states = {"cam1": state, "cam0": CameraTracker(rig["cam0"]), "cam2": CameraTracker(rig["cam2"])}
+    search = GuidedSearch()
+    for cam in ("cam0", "cam2"):
+        search.after_step(cam, 7, guides[cam], states)
+    assert search.after_step("cam1", 7, blobs, states) == 1
+    found = [lab for lab in ("left_hand", "right_hand") if blobs[lab] is not None]
+    assert len(found) == 1
+    if right_track_was == "beside it":
+        assert found == ["right_hand"]
+        assert np.linalg.norm(np.array(blobs["right_hand"]["centroid"]) - rig["cam1"].project(RIGHT[None])[0]) < 1.5
+
+
+def test_a_blob_both_hand_tracks_share_is_the_other_hands_once_one_is_found_elsewhere():
+    """The CMU clip where it puts the climber: cam1's two hand tracks both sat on the right hand's
+    blob (a merge that was none) while the left hand was a few pixels; the guided search found the
+    left hand, and the shared blob, left out as a merge, is then the right hand's."""
+    rig = CameraRig.load(config_dir() / "cameras" / "room3.yaml")
+    state, blobs = _far_view(rig["cam1"], left_hand_at=LEFT)
+    state.tracker.assigned = [0, 1, 1]                     # both tracks on the right hand's blob
+    blobs["right_hand"] = None
+    states = {"cam1": state, "cam0": CameraTracker(rig["cam0"])}
+    search = GuidedSearch()
+    search.after_step("cam0", 7, _guide(rig["cam0"]), states)
+    assert search.after_step("cam1", 7, blobs, states) == 2
+    for lab, p in (("left_hand", LEFT), ("right_hand", RIGHT)):
+        assert blobs[lab]["source"] == "guided"
+        assert np.linalg.norm(np.array(blobs[lab]["centroid"]) - rig["cam1"].project(p[None])[0]) < 1.5
