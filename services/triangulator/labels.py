@@ -218,7 +218,10 @@ def relabel_faceless_views(triangulator, px: np.ndarray, conf: np.ndarray,
     label no other view sees is evidence of nothing), a blob it moves must then make a point with a
     view that has a face (a third view that disagrees may be rejected from it; else the blob is left
     out, not kept under a label that fits nowhere or that only another doubtful view vouches for),
-    and a hand it makes lies within ``REACH_M`` of the face.  Of several, the largest gain wins,
+    and a hand it makes lies within ``REACH_M`` of the face.  A blob it moves to the face, where the
+    others make the face, is left out: this view has no face, so it is the head seen from behind or
+    the side (a hand track on it), whose centre lies centimetres behind the face (used as a face
+    ray it pulled the face 6 cm off on the CMU clip).  Of several, the largest gain wins,
     then the smaller summed residual (two rays that meet by chance along an epipolar line rarely meet
     as closely as two rays of one point).
     Nothing changes while every view has a face, or none has.
@@ -248,6 +251,8 @@ def relabel_faceless_views(triangulator, px: np.ndarray, conf: np.ndarray,
             if not moving or not all(checkable[p] for p in moving):
                 continue
             trial_px, trial_conf = _permuted(px, conf, v, perm)
+            if base_sol.present[0] and any(perm[p] == 0 for p in moving):
+                trial_px[0, v], trial_conf[0, v] = np.nan, 0.0     # the head seen from behind: no face ray
             sol, ok = agreed(trial_px, trial_conf)
             moved_in = [perm[p] for p in moving]
             vouched = [sol.present[q] and sol.used[q, v] and (sol.used[q] & with_face).any() for q in moved_in]

@@ -356,3 +356,27 @@ def test_a_face_blob_a_hand_beside_it_pulls_off_is_not_taken_for_that_hand():
         if np.isfinite(tri.points[1]).all() and np.linalg.norm(tri.points[1] - t[1]) > 0.03:
             wrong += 1
     assert wrong == 0, f"a left hand over 3 cm off in {wrong} of 20 frames"
+
+
+@pytest.mark.parametrize("back_m", [0.05, 0.10])
+def test_a_faceless_views_hand_track_on_the_back_of_the_head_is_no_face_ray(back_m):
+    """The CMU clip where it puts the climber, 3 cameras (frames 83-84, issue 9): cam2 sees the back
+    of the head; its right-hand track holds the head, its left-hand track the right hand.  Relabelled
+    to agree with cam0 and cam1, its head blob lands on their face point, and used as a face ray it
+    pulled the face 6 cm off (13 cm for a head centre 8 cm behind the face): it tells the label was
+    wrong, and is left out; the right hand gets cam2's other blob."""
+    rig = CameraRig.load(config_dir() / "cameras" / "room3.yaml")
+    rng = np.random.default_rng(3)
+    core = EffectorsCore(rig)
+    for _ in range(20):
+        t = TRUTH + rng.normal(0.0, 0.02, TRUTH.shape)
+        blobs = _views(rig, t, {"cam2": {"face": None, "left_hand": "right_hand", "right_hand": None}}, rng,
+                       noise_px=0.3)
+        px, conf = blobs["cam2"]
+        px[2], conf[2] = rig["cam2"].project((t[0] + (0.0, back_m, 0.0))[None])[0], 0.9   # behind the face
+        tri = core.points(blobs)
+        assert tri.present.all()
+        assert np.linalg.norm(tri.points[0] - t[0]) < 0.02
+        assert not tri.used[0, 2], "the head seen from behind made a face ray"
+        assert np.linalg.norm(tri.points[2] - t[2]) < 0.02 and tri.used[2, 2]
+    assert core.relabelled_views == 20
