@@ -16,10 +16,15 @@ in the room rig; once one hand is found away from it, it is the other hand's alo
 that one), of at least ``min_px`` working pixels and smaller than the face; the one with most
 pixels in the band is the hand.  One component found for both hands (two views' guides on one hand,
 one of them mislabelled) goes to the hand whose track in this view was last nearest it, and the
-other hand is looked for elsewhere.  It is reported with ``source: "guided"`` and confidence
-``confidence`` (the triangulator takes it like any report: its ray meets the guiding view's by
-construction, which is why only a blob no other label explains, of skin, within reach of where the
-hand can be, counts).  Where it can be, tightest first (:meth:`GuidedSearch._bound`):
+other hand is looked for elsewhere.  A hand this view reports on a blob of its own within a face
+width of its face track (the larger of the track's area and the face prior's) is looked for too,
+along the guides whose ray misses it by over ``head_gap_m``: a far camera that sees the head from
+behind sees it as fragments of skin (ears, neck), the face track on one and a hand track on
+another; a hand really by the head, which the guide's ray meets, is kept.  It is reported with
+``source: "guided"`` and confidence ``confidence`` (the triangulator takes it like any report: its
+ray meets the guiding view's by construction, which is why only a blob no other label explains, of
+skin, within reach of where the hand can be, counts).  Where it can be, tightest first
+(:meth:`GuidedSearch._bound`):
 
 - within ``hand_reach_m`` + ``hand_speed_m`` a tick of the 3D point where two views last met on
   it cleanly, for ``hand_memory`` ticks;
@@ -75,13 +80,16 @@ class GuidedSearch:
             tick is 3 m/s at 30 fps).
         span_m: with neither that nor a face, a hand lies within this of the other hand's last 3D
             point (metres: both arms outstretched).
+        head_gap_m: a hand reported on a fragment of the head is looked for along a guide's ray that
+            misses its ray by more than this (metres).
     """
 
     def __init__(self, reach_m: float = 1.0, band_px: float = 2.0, stale_px: float = 6.0, min_px: int = 3,
                  min_conf: float = 0.8, confidence: float = 0.45, face_gap_m: float = 0.05,
                  depth_slack: float = 0.25, head_m: float = 0.06, face_memory: int = 60,
                  face_speed_m: float = 0.03, hand_memory: int = 10, hand_gap_m: float = 0.02,
-                 hand_reach_m: float = 0.1, hand_speed_m: float = 0.1, span_m: float = 1.8):
+                 hand_reach_m: float = 0.1, hand_speed_m: float = 0.1, span_m: float = 1.8,
+                 head_gap_m: float = 0.05):
         self.reach_m, self.band_px, self.stale_px = float(reach_m), float(band_px), float(stale_px)
         self.min_px, self.min_conf, self.confidence = int(min_px), float(min_conf), float(confidence)
         self.face_gap_m, self.depth_slack, self.head_m = float(face_gap_m), float(depth_slack), float(head_m)
@@ -92,10 +100,12 @@ class GuidedSearch:
         self.hand_memory, self.hand_gap_m = int(hand_memory), float(hand_gap_m)
         self.hand_reach_m, self.hand_speed_m, self.span_m = float(hand_reach_m), float(hand_speed_m), float(span_m)
         self.hands3d: dict[str, tuple[int, np.ndarray]] = {}             # hand -> (tick, (3,) point)
+        self.head_gap_m = float(head_gap_m)
 
     def after_step(self, name: str, tick: int, blobs: dict, states: dict) -> int:
         """Record camera ``name``'s clean reports of ``tick``; fill the hands it misses (in
-        ``blobs``, in place) from the other cameras.  Returns how many were found."""
+        ``blobs``, in place) from the other cameras, and replace a hand it reports on a fragment of
+        the head where a guide's ray finds it elsewhere.  Returns how many were found."""
         clean = {lab: b for lab, b in blobs.items() if is_clean(b, self.min_conf)}
         self.latest[name] = (tick, {lab: np.asarray(b["centroid"], float) for lab, b in clean.items()})
         if "face" in clean:
@@ -105,7 +115,8 @@ class GuidedSearch:
         if state is None or state.last_seg is None or state.last_seg.skin is None:
             return 0
         missing = [lab for lab in HANDS if blobs.get(lab) is None]
-        if not missing and tick % 5:             # the face point is kept fresh every 5th tick
+        on_head = [lab for lab in HANDS if self._on_head(state, blobs.get(lab))]
+        if not missing and not on_head and tick % 5:     # the face point is kept fresh every 5th tick
             return 0
         own_face = blobs.get("face")
         guides = []                              # (other, age, clean, face point, reach, guide's face px)
@@ -148,9 +159,30 @@ class GuidedSearch:
             hit = self._find(state, lab, tick, guides, states, reported, claimed)
             if hit is not None:
                 hits[lab] = (hit, claimed)
+        for lab in on_head:       # a hand report on the head, which a guide's ray through that hand misses
+            claimed = np.zeros_like(state.last_seg.skin)
+            for _, mask in hits.values():
+                claimed |= mask
+            misses = [g for g in guides if lab in g[2] and ray_gap(
+                state.camera, np.asarray(blobs[lab]["centroid"], float)[None], states[g[0]].camera,
+                g[2][lab][None])[0] > self.head_gap_m]
+            hit = self._find(state, lab, tick, misses, states, reported, claimed)
+            if hit is not None:
+                hits[lab] = (hit, claimed)
         for lab, (hit, _) in hits.items():
             blobs[lab] = hit
+            self.latest[name][1].pop(lab, None)      # a replaced report guides no other view
         return len(hits)
+
+    def _on_head(self, state, b: dict | None) -> bool:
+        """Report ``b`` is a blob of its own within a face width (the larger of the face track's area
+        and the face prior's) of where this view's face track is: a fragment of the head's skin
+        (ears, neck: the head seen from behind) a hand track took."""
+        face = state.tracker.tracks[0]
+        if b is None or b.get("source") != "blob" or b.get("merged_with") or face.pos is None:
+            return False
+        width = np.sqrt(max(face.area, state.tracker.prior_area))
+        return float(np.linalg.norm(np.asarray(b["centroid"], float) - face.pos)) < width
 
     @staticmethod
     def _track_gap(state, lab: str, hit: dict) -> float:

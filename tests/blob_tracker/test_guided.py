@@ -234,3 +234,33 @@ def test_a_blob_both_hand_tracks_share_is_the_other_hands_once_one_is_found_else
     for lab, p in (("left_hand", LEFT), ("right_hand", RIGHT)):
         assert blobs[lab]["source"] == "guided"
         assert np.linalg.norm(np.array(blobs[lab]["centroid"]) - rig["cam1"].project(p[None])[0]) < 1.5
+
+
+@pytest.mark.parametrize("hand_at_head", [False, True])
+def test_a_hand_report_on_a_fragment_of_the_head_gives_way_to_where_the_guide_puts_the_hand(hand_at_head):
+    """The CMU clip at -1.0,1.0, 2 cameras (frames 416-419, issue 9): the climber's back to cam0,
+    which sees the head as skin fragments; its face track holds one, its left-hand track another
+    beside it, and the left hand itself is a few pixels on cam1's ray through it.  That report gives
+    way to the guided one; a hand really at the head, which the guide's ray meets, is kept."""
+    rig = CameraRig.load(config_dir() / "cameras" / "room3.yaml")
+    far, near = rig["cam1"], rig["cam0"]
+    hand = FACE + (0.05, -0.02, -0.06) if hand_at_head else LEFT
+    state, blobs = _far_view(far, left_hand_at=None if hand_at_head else LEFT)
+    seg, face_px = state.last_seg, far.project(FACE[None])[0]
+    state.tracker.tracks[0].pos = face_px.copy()
+    frag_px = far.project(hand[None])[0] if hand_at_head else face_px + (6.0, -5.0)
+    frag = _blob(seg.labels, seg.skin, 3, frag_px, 2)
+    seg.candidates.append(frag)
+    state.tracker.assigned = [0, 2, 1]
+    blobs["left_hand"] = report(frag.centroid, frag.area, frag.bbox, 0.0, 0.9, 1, [])
+    guide = _guide(near)
+    guide["left_hand"] = report(near.project(hand[None])[0], 300.0, (0, 0, 10, 10), 0.0, 0.9, 1, [])
+    states = {"cam1": state, "cam0": CameraTracker(near)}
+    search = GuidedSearch()
+    search.after_step("cam0", 7, guide, states)
+    found = search.after_step("cam1", 7, blobs, states)
+    if hand_at_head:
+        assert found == 0 and blobs["left_hand"]["source"] == "blob"
+    else:
+        assert found == 1 and blobs["left_hand"]["source"] == "guided"
+        assert np.linalg.norm(np.array(blobs["left_hand"]["centroid"]) - far.project(LEFT[None])[0]) < 1.5
