@@ -139,6 +139,17 @@ def test_nothing_moves_without_a_face_point_or_onto_the_other_hands_blob():
     assert state.tracker.assigned == [-1, -1, 1] and blobs["right_hand"]["confidence"] == 0.9
 
 
+def _two_ticks(good_blobs: dict, bad_blobs: dict, states: dict) -> tuple[list[int], dict]:
+    """Two ticks of a fresh relink, cam0 then cam1: (what it moved in cam1 each tick, cam1's last blobs)."""
+    relink = HandRelink()
+    moved = []
+    for tick in (1, 2):
+        relink.after_step("cam0", tick, dict(good_blobs), states)
+        blobs = dict(bad_blobs)
+        moved.append(relink.after_step("cam1", tick, blobs, states))
+    return moved, blobs
+
+
 def test_with_no_view_seeing_the_face_the_view_whose_report_nothing_meets_is_moved():
     """CMU clip 1.25 m off: the user turned from both cameras; one view's right-hand track sat on
     a blob no ray of the other view meets, while the real hand was a free blob that the other
@@ -149,12 +160,7 @@ def test_with_no_view_seeing_the_face_the_view_whose_report_nothing_meets_is_mov
     good, good_blobs = _view(rig["cam0"], {"left": LEFT, "right": RIGHT}, [None, "left", "right"])
     bad, bad_blobs = _view(rig["cam1"], {"left": LEFT, "right": RIGHT, "patch": wrong}, [None, "left", "patch"])
     states = {"cam0": good, "cam1": bad}
-    relink = HandRelink()
-    moved = []
-    for tick in (1, 2):
-        relink.after_step("cam0", tick, dict(good_blobs), states)
-        blobs = dict(bad_blobs)
-        moved.append(relink.after_step("cam1", tick, blobs, states))
+    moved, blobs = _two_ticks(good_blobs, bad_blobs, states)
     assert moved == [0, 1]
     assert bad.tracker.assigned[2] == 1 and good.tracker.assigned[1:] == [0, 1]
     assert np.linalg.norm(np.asarray(blobs["right_hand"]["centroid"]) - rig["cam1"].project(RIGHT[None])[0]) < 0.5
@@ -200,12 +206,7 @@ def test_with_no_view_seeing_the_face_a_face_track_on_the_other_views_hand_gives
     states, good_blobs, bad_blobs = _faceless_pair(rig, {"left": LEFT, "right": RIGHT, "ear": ear},
                                                    ["right", "left", "ear"])
     bad_blobs["face"]["area"] = 60.0       # a hand's size: a face turned away, not one cam1 sees
-    relink = HandRelink()
-    moved = []
-    for tick in (1, 2):
-        relink.after_step("cam0", tick, dict(good_blobs), states)
-        blobs = dict(bad_blobs)
-        moved.append(relink.after_step("cam1", tick, blobs, states))
+    moved, blobs = _two_ticks(good_blobs, bad_blobs, states)
     assert moved == [0, 1]
     bad = states["cam1"].tracker
     assert bad.assigned == [-1, 0, 1], "the right hand on its blob, the face track let go"
