@@ -173,8 +173,12 @@ class Triangulator:
         return points, w
 
     def _leave_one_out(self, dirs: np.ndarray, norm: np.ndarray, used: np.ndarray,
-                       w: np.ndarray) -> np.ndarray:
-        """(M,) index of the used view whose removal leaves the smallest worst residual."""
+                       w: np.ndarray, conf: np.ndarray | None = None) -> np.ndarray:
+        """(M,) index of the used view whose removal leaves the smallest worst residual; where
+        several removals each leave the others agreeing (within the threshold), the least confident
+        of those views (``conf`` (M, V)): which of them is off, the residuals of the views left
+        cannot tell (two rays meet along their epipolar lines however far off one is), and a
+        blob the tracker is unsure of (a cut or re-acquired face, 0.35) is the one to doubt."""
         m, v = used.shape
         drop = np.broadcast_to(np.eye(v, dtype=bool), (m, v, v))          # (M, drop, view)
         w_loo = np.where(drop, 0.0, w[:, None, :]).reshape(m * v, v)
@@ -185,7 +189,12 @@ class Triangulator:
         keep = used[:, None, :] & ~drop
         worst = np.where(keep, np.where(np.isnan(res), np.inf, res), -np.inf).max(axis=2)
         worst = np.where(used & ok, worst, np.inf)
-        return np.argmin(worst, axis=1)
+        best = np.argmin(worst, axis=1)
+        if conf is None:
+            return best
+        fine = worst <= self.max_reprojection_px                          # (M, drop)
+        doubt = np.argmin(np.where(fine, np.round(conf, 2) * 1e3 + worst, np.inf), axis=1)
+        return np.where(fine.sum(axis=1) >= 2, doubt, best)
 
     def _consensus(self, dirs: np.ndarray, norm: np.ndarray, used: np.ndarray,
                    prior: np.ndarray | None = None, conf: np.ndarray | None = None) -> np.ndarray:
@@ -272,7 +281,8 @@ class Triangulator:
             used[bad & ~can_drop] = False  # the last two views disagree: neither is believed
             rows = np.flatnonzero(can_drop)
             if len(rows):
-                pick = self._leave_one_out(dirs[rows], norm[rows], used[rows], w[rows])
+                pick = self._leave_one_out(dirs[rows], norm[rows], used[rows], w[rows],
+                                           None if cw is None else cw[rows])
                 used[rows, pick] = False
             sub = np.flatnonzero(bad)
             p_sub, w[sub] = self._solve_used(dirs[sub], used[sub], None if cw is None else cw[sub])

@@ -3,6 +3,8 @@ import cv2
 import numpy as np
 import pytest
 
+from kagami.runtime.cameras import CameraRig
+from kagami.runtime.paths import config_dir
 from kagami.triangulator.triangulate import Triangulator, closest_point
 
 from tri_helpers import body_points, observe
@@ -174,3 +176,23 @@ def test_two_views_against_two_the_more_trusted_pair_wins_over_the_prior(rig4):
     r = tri.solve(px, conf, prior=wrong)
     assert r.used[0].tolist() == [True, True, False, False]
     assert np.linalg.norm(r.points[0] - X[0]) < 1e-6
+
+
+@pytest.mark.parametrize("along_m", [-0.08, -0.075])
+@pytest.mark.parametrize("noise_px", [-0.5, 0.5, 1.0])
+def test_of_two_views_either_of_which_can_go_the_less_confident_one_goes(along_m, noise_px):
+    """The CMU clip where it puts the climber, 3 cameras (frame 564, issue 9): cam2's face blob, cut
+    and re-acquired (confidence 0.35), lay off the face but on cam0's ray through it, so cam0 and
+    cam2 met within 0.02 px; with all three disagreeing, leaving out cam1 (its face right, 1 px of
+    noise) fitted best, and the face came out 4-8 cm off.  Either removal leaves two views that
+    agree; the residuals cannot say which view is off, and the unsure one is left out."""
+    rig = CameraRig.load(config_dir() / "cameras" / "room3.yaml")
+    face = np.array([0.49, 0.07, 1.67])
+    cam0 = rig["cam0"]
+    _, d = cam0.rays(cam0.project(face[None]))
+    beside = face + along_m * d[0] / np.linalg.norm(d[0])        # on cam0's ray through the face
+    px = np.stack([cam.project((beside if cam.name == "cam2" else face)[None])[0] for cam in rig])
+    px[1, 1] += noise_px
+    r = Triangulator(list(rig)).solve(px[None], np.array([[0.9, 0.9, 0.35]]))
+    assert r.used[0].tolist() == [True, True, False]
+    assert np.linalg.norm(r.points[0] - face) < 0.01
