@@ -29,7 +29,7 @@ from .markers import MarkerDetector
 from kagami.runtime.options import resolve
 
 from .options import Options, tracker_defaults
-from .segment import Segmenter
+from .segment import DISC3, DISC5, Segmenter
 from .seeding import dominant_skin
 from .skin import SkinModel
 from .merge import is_clean
@@ -40,9 +40,6 @@ UNCONFIRMED_FRAMES = 30   # a face track no second view confirmed this long is n
 FACE_SLIVER = 0.3         # an unconfirmed face report under this share of the prior's area: not a face
 
 log = logging.getLogger(__name__)
-
-_K3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
-_K5 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
 
 DEFAULTS = tracker_defaults()   # the per-camera fields of :class:`~kagami.blob_tracker.options.Options`
 
@@ -129,7 +126,7 @@ class CameraTracker:
         blobs = self.tracker.step(seg, gated=gated, image=image)
         t2 = time.perf_counter()
         tracked = self._tracked_mask(seg)
-        self.keep = cv2.dilate(tracked, _K5, iterations=2) if tracked is not None else None
+        self.keep = cv2.dilate(tracked, DISC5, iterations=2) if tracked is not None else None
         self.background.update(seg.small, frozen=self.keep)
         self._learn_skin(seg, blobs)
         t3 = time.perf_counter()
@@ -237,10 +234,10 @@ class CameraTracker:
             comp = cv2.compare(seg.labels, int(seg.candidates[k_face].index), cv2.CMP_EQ)
             centre = (face.pos - shift) * s
             r = np.sqrt(face.area / np.pi) * s
-            skin = dominant_skin(seg.small, cv2.erode(comp, _K3), centre, r, 0.3 * face.area * s * s,
+            skin = dominant_skin(seg.small, cv2.erode(comp, DISC3), centre, r, 0.3 * face.area * s * s,
                                  1.5 * face.area * s * s)
             if skin is not None:
-                scene = cv2.bitwise_not(cv2.dilate(comp, _K5, iterations=3))
+                scene = cv2.bitwise_not(cv2.dilate(comp, DISC5, iterations=3))
                 try:
                     self.skin.seed(seg.small, skin, scene)
                 except SkinModelError:      # a far, small face: too few usable pixels yet
@@ -315,7 +312,7 @@ class CameraTracker:
         skin = dominant_skin(small, region, centre, r, 0.2 * area * s * s, 2.5 * area * s * s)
         if skin is None:
             return
-        scene = cv2.bitwise_not(cv2.dilate(skin, _K5, iterations=3))
+        scene = cv2.bitwise_not(cv2.dilate(skin, DISC5, iterations=3))
         try:
             self.skin.seed(small, skin, scene)
         except SkinModelError:              # a small prior (a far camera): too few pixels to learn from
@@ -343,8 +340,8 @@ class CameraTracker:
         if not good:
             return
         mask = np.isin(seg.labels, good).astype(np.uint8) * 255
-        mask = cv2.erode(mask, _K5)
-        scene = cv2.bitwise_not(cv2.dilate(mask, _K5, iterations=2))
+        mask = cv2.erode(mask, DISC5)
+        scene = cv2.bitwise_not(cv2.dilate(mask, DISC5, iterations=2))
         rate = self.o.refresh_rate
         self.skin.update(seg.small, mask, scene, rate_skin=rate, rate_scene=rate / 2)
 

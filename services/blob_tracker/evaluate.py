@@ -26,19 +26,18 @@ import numpy as np
 
 from .crossview import CrossView
 from .core import CameraTracker, share_skin
-from .segment import components
+from .segment import DISC3, components
 from .skin import PERMISSIVE_HI, PERMISSIVE_LO
 from .tracker import LABELS
 
 SWAP_PHASES = ("cross", "hand_over_face")
-_K3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
 
 
 def baseline(image: np.ndarray):
     """The bare OpenCV skin pipeline on one full frame (what the tracker is compared against)."""
     ycc = cv2.cvtColor(image, cv2.COLOR_BGR2YCrCb)
     mask = cv2.inRange(ycc, PERMISSIVE_LO, PERMISSIVE_HI)
-    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _K3)
+    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, DISC3)
     return components(mask)
 
 

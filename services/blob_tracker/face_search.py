@@ -40,13 +40,12 @@ import numpy as np
 from .agreement import ray_gap, ray_midpoint
 from .core import UNCONFIRMED_FRAMES   # a face track no second view confirms this long is searched past
 from .skin import DARK, permissive_mask
-from .segment import components
+from .segment import DISC3, components
 
 log = logging.getLogger(__name__)
 
 FACE_AREA_M2 = math.pi * 0.062 * 0.082     # the face ellipse seen from the front (config/studio scene)
 MIN_MOVING = 0.04           # share of a blob's pixels off the background: a live face sways, furniture not
-_K3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
 
 
 def skin_blobs(tracker, max_blobs: int = 8) -> list[tuple[np.ndarray, float, float, bool]]:
@@ -66,9 +65,9 @@ def skin_blobs(tracker, max_blobs: int = 8) -> list[tuple[np.ndarray, float, flo
     ycc = cv2.cvtColor(small, cv2.COLOR_BGR2YCrCb)
     mask = permissive_mask(ycc)
     mask[ycc[..., 0] < DARK] = 0
-    masks = [cv2.morphologyEx(mask, cv2.MORPH_OPEN, _K3)]
+    masks = [cv2.morphologyEx(mask, cv2.MORPH_OPEN, DISC3)]
     if fg is not None:
-        masks.append(cv2.morphologyEx(cv2.bitwise_and(mask, fg), cv2.MORPH_OPEN, _K3))
+        masks.append(cv2.morphologyEx(cv2.bitwise_and(mask, fg), cv2.MORPH_OPEN, DISC3))
     unit = 1.0 / seg.scale
     shift = 0.5 * (unit - 1.0)
     out = []

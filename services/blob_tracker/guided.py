@@ -53,7 +53,7 @@ import cv2
 from .agreement import HANDS, ray_gap, ray_meet
 from .face_search import FACE_AREA_M2
 from .merge import is_clean, report
-from .segment import _K5, components
+from .segment import DISC5, components
 from .tracker import LABELS, LEFT, RIGHT
 
 
@@ -311,7 +311,7 @@ class GuidedSearch:
         taken = [seg.candidates[k].index for k in (state.tracker.assigned if held is None else held) if k >= 0]
         if taken:               # what another label's blob holds, with its rim
             hold = np.isin(seg.labels[y0:y1, x0:x1], taken).astype(np.uint8)
-            skin[cv2.dilate(hold, _K5) > 0] = 0
+            skin[cv2.dilate(hold, DISC5) > 0] = 0
         if claimed is not None:
             skin[claimed[y0:y1, x0:x1] > 0] = 0
         n, comp, stats, cents = components(skin)

@@ -14,9 +14,7 @@ import cv2
 import numpy as np
 
 from .skin import BINS, DARK, permissive_mask, to_hsv
-from .segment import components
-
-_K3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
+from .segment import DISC3, components
 
 
 def dominant_skin(bgr: np.ndarray, region: np.ndarray | None, centre, sigma: float,
@@ -62,7 +60,7 @@ def _patch(hsv, perm, mode, centre, sigma, dh, ds) -> np.ndarray | None:
     d_h = np.abs(((hsv[..., 0].astype(np.int16) - int(mode[0]) + 128) % 256) - 128)
     d_s = np.abs(hsv[..., 1].astype(np.int16) - int(mode[1]))
     near = ((d_h <= dh) & (d_s <= ds)).astype(np.uint8) * 255 & perm
-    near = cv2.morphologyEx(near, cv2.MORPH_OPEN, _K3)
+    near = cv2.morphologyEx(near, cv2.MORPH_OPEN, DISC3)
     n, lab, stats, cents = components(near)
     if n < 2:
         return None

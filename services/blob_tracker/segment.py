@@ -16,8 +16,9 @@ import numpy as np
 from .background import BackgroundModel
 from .skin import SkinModel
 
-_K3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
-_K5 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
+# the 3x3 and 5x5 discs of every opening, closing and dilation of a skin mask in the tracker
+DISC3 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
+DISC5 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
 
 
 @dataclasses.dataclass
@@ -88,13 +89,18 @@ def restore_held(raw: np.ndarray, opened: np.ndarray, hold: np.ndarray, min_px: 
     ``raw`` that the opening erased whole put back, where they overlap ``hold`` (a track's region
     last frame).  The opening removes specks of noise, and with them a hand 2-3 px wide (a far
     camera's hand edge-on: the CMU clip where it puts the climber, 11-15 px, for 8 frames); a
-    blob where a hand was tracked a frame ago is that hand, not noise."""
+    blob where a hand was tracked a frame ago is that hand, not noise.  (A blob to put back has
+    pixels in ``hold`` that the opening erased: where there are none, as in most frames, the
+    whole-mask labelling is skipped.)"""
+    lost = cv2.bitwise_and(cv2.bitwise_and(raw, hold), cv2.bitwise_not(opened))
+    if not cv2.countNonZero(lost):
+        return opened
     n, labels, stats, _ = components(raw)
     if n <= 1:
         return opened
     touched = np.zeros(n, bool)
     touched[np.unique(labels[hold > 0])] = True
-    near = cv2.dilate(opened, _K5, iterations=2)    # (what survived, and what the closing joins to it)
+    near = cv2.dilate(opened, DISC5, iterations=2)    # (what survived, and what the closing joins to it)
     touched[np.unique(labels[near > 0])] = False
     touched[0] = False
     touched[1:] &= stats[1:, cv2.CC_STAT_AREA] >= min_px
@@ -185,10 +191,10 @@ class Segmenter:
             mask = cv2.bitwise_and(skin, allowed)
         else:
             mask = skin
-        opened = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _K3)
+        opened = cv2.morphologyEx(mask, cv2.MORPH_OPEN, DISC3)
         if hold is not None and gate and self.background.ready:
             opened = restore_held(mask, opened, hold)
-        mask = cv2.morphologyEx(opened, cv2.MORPH_CLOSE, _K5)
+        mask = cv2.morphologyEx(opened, cv2.MORPH_CLOSE, DISC5)
         n, labels, stats, cents = components(mask)
         unit = 1.0 / self.scale
         shift = 0.5 * (unit - 1.0)             # half-res pixel centre -> full-res coordinates
@@ -231,10 +237,10 @@ class Segmenter:
         if roi.size == 0:
             return None
         up = cv2.resize(comp, (x1 - x0, y1 - y0), interpolation=cv2.INTER_NEAREST)
-        up = cv2.dilate(up, _K3)
+        up = cv2.dilate(up, DISC3)
         sk = self.skin.mask(roi, blur=5)
         full = cv2.bitwise_and(sk, sk, mask=up)
-        full = cv2.morphologyEx(full, cv2.MORPH_CLOSE, _K5)
+        full = cv2.morphologyEx(full, cv2.MORPH_CLOSE, DISC5)
         full = cv2.bitwise_and(full, full, mask=up)
         res = moments_blob(full, offset=(x0, y0), unit=1.0)
         if res is None or res[1] < 0.3 * cv2.countNonZero(comp) * unit * unit:
