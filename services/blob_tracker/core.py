@@ -167,8 +167,7 @@ class CameraTracker:
     def adopt(self, donor: SkinModel, name: str = "?") -> None:
         """Take another camera's learned skin model as this camera's (start-up shortcut: a side view
         may see clutter near where its face should be before it sees the face)."""
-        self.skin.skin, self.skin.scene = donor.skin.copy(), donor.scene.copy()
-        self.skin._rebuild()
+        self.skin.take(donor)
         self.seeding = "final"
         self._restart_background()
         if self.face_confirmed is None or self.frames - self.face_confirmed > 5:
@@ -329,8 +328,7 @@ class CameraTracker:
         colour otherwise stays on the fixed rule, whose face blob takes in the neck and a hand
         beside it until a final model comes (the CMU clip where it puts the climber: cam1's face
         blob 220 px against 120, 3 px off, the face 5-6 cm off in 3D for 4 frames)."""
-        self.skin.skin, self.skin.scene = donor.skin.copy(), donor.scene.copy()
-        self.skin._rebuild()
+        self.skin.take(donor)
         self.seeding, self._seeded_at, self.found_tentative = "tentative", self.frames, False
         log.info("%s: tentative skin model adopted from %s", self.camera.name, name)
 

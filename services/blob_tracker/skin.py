@@ -101,9 +101,14 @@ class SkinModel:
     def copy(self) -> "SkinModel":
         m = SkinModel(threshold=self.threshold, prior=self.prior, smooth=self.smooth)
         if self.skin is not None:
-            m.skin, m.scene = self.skin.copy(), self.scene.copy()
-            m._rebuild()
+            m.take(self)
         return m
+
+    def take(self, donor: "SkinModel") -> None:
+        """Use ``donor``'s learned skin and scene histograms (copies), keeping this model's
+        threshold and prior (another camera's model, shared at start-up)."""
+        self.skin, self.scene = donor.skin.copy(), donor.scene.copy()
+        self._rebuild()
 
     def reset(self) -> None:
         """Forget the learned skin histogram (back to the permissive rule)."""
