@@ -21,9 +21,11 @@ width of its face track (the larger of the track's area and the face prior's) is
 along the guides whose ray misses it by over ``head_gap_m``: a far camera that sees the head from
 behind sees it as fragments of skin (ears, neck), the face track on one and a hand track on
 another; a hand really by the head, which the guide's ray meets, is kept.  It is reported with
-``source: "guided"`` and confidence ``confidence`` (the triangulator takes it like any report: its
-ray meets the guiding view's by construction, which is why only a blob no other label explains, of
-skin, within reach of where the hand can be, counts).  Where it can be, tightest first
+``source: "guided"`` and confidence ``confidence``, lowered as the tracker lowers its own where
+the image border cuts the component (a hand entering the view: its centroid lies 4-10 px inward of
+the hand's on the CMU clip 1.25 m off).  The triangulator takes it like any report (its ray meets
+the guiding view's by construction, which is why only a blob no other label explains, of skin,
+within reach of where the hand can be, counts).  Where it can be, tightest first
 (:meth:`GuidedSearch._bound`):
 
 - within ``hand_reach_m`` + ``hand_speed_m`` a tick of the 3D point where two views last met on
@@ -54,7 +56,7 @@ from .agreement import HANDS, ray_gap, ray_meet
 from .face_search import FACE_AREA_M2
 from .merge import is_clean, report
 from .segment import DISC5, components
-from .tracker import LABELS, LEFT, RIGHT
+from .tracker import BLOB_CONF, BORDER_CONF, LABELS, LEFT, RIGHT
 
 
 
@@ -332,4 +334,6 @@ class GuidedSearch:
             claimed[y0:y1, x0:x1][comp == best] = 255
         box = (int((x + x0) * unit), int((y + y0) * unit), int(bw * unit), int(bh * unit))
         track = state.tracker.tracks[LABELS.index(lab)]
-        return report(centre, area * unit * unit, box, 0.0, self.confidence, track.track_id, [], source="guided")
+        cut = x + x0 == 0 or y + y0 == 0 or x + x0 + bw == w or y + y0 + bh == h
+        conf = self.confidence * (BORDER_CONF / BLOB_CONF if cut else 1.0)
+        return report(centre, area * unit * unit, box, 0.0, conf, track.track_id, [], source="guided")

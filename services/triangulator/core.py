@@ -17,6 +17,7 @@ from kagami.runtime.errors import MessageError
 from kagami.runtime.body import EFFECTORS
 
 from .labels import agree_labels, relabel_by_prior, relabel_faceless_views
+from .options import ROBUST_DEFAULTS
 from .panel import PanelEstimator, PanelModel
 from .smoothing import MotionGate, OneEuroFilter
 from .triangulate import Triangulator
@@ -95,6 +96,9 @@ class EffectorsCore:
             point the measured blobs leave missing, when it meets a measured ray within this many
             pixels, or within ``max_reprojection_px`` where the motion gate says the point continues
             its part's motion (``points_from_guesses``); 0: never.
+        robust: None or {face, hands}: pixels above which a view of a point made from three views
+            or more counts less (:meth:`~kagami.triangulator.triangulate.Triangulator.solve`'s
+            ``robust_px``); None: plain least squares.
 
     With a motion gate, a point of a relabelled group that is missing or breaks its part's motion
     is replaced by the one the views as labelled make where that one continues the motion
@@ -104,7 +108,8 @@ class EffectorsCore:
     def __init__(self, rig: CameraRig, max_reprojection_px: float = 3.0,
                  panel: PanelModel | None = None, panel_method: str = "triangulate",
                  smoothing: Mapping | None = None, motion_gate: Mapping | None = None,
-                 min_blob_confidence: float = 0.2, agree_labels: bool = True, guess_max_px: float = 1.0):
+                 min_blob_confidence: float = 0.2, agree_labels: bool = True, guess_max_px: float = 1.0,
+                 robust: Mapping | None = ROBUST_DEFAULTS):
         self.rig = rig
         self.names = rig.names
         self.triangulator = Triangulator(list(rig), max_reprojection_px=max_reprojection_px)
@@ -112,6 +117,8 @@ class EffectorsCore:
         self.filter = OneEuroFilter(len(PARTS), **dict(smoothing)) if smoothing is not None else None
         self.gate = MotionGate(len(PARTS), **dict(motion_gate)) if motion_gate is not None else None
         self.min_conf = float(min_blob_confidence)
+        self.robust_px = None if robust is None else np.array(
+            [float(robust["face"] if part == "face" else robust["hands"]) for part in PARTS])   # (3,)
         self.guess_max_px = float(guess_max_px)
         self.points_from_guesses = 0
         self.points_as_labelled = 0
@@ -150,13 +157,13 @@ class EffectorsCore:
             age_s = (stamp_ns - self._last_t) * 1e-9
             fresh = (age_s > 0) & (age_s <= PRIOR_MAX_AGE_S)          # NaN (never published): not fresh
             prior = np.where(fresh[:, None], self._last, np.nan) if fresh.any() else None
-        tri = self.triangulator.solve(px, conf, prior=prior)
+        tri = self.triangulator.solve(px, conf, prior=prior, robust_px=self.robust_px)
         if self.agree and prior is not None:
             px, conf, changed = relabel_by_prior(self.triangulator, px, conf, prior, base=tri)
             if changed:
                 self.relabelled_views += len(changed)
                 guesses[:, changed] = False
-                tri = self.triangulator.solve(px, conf, prior=prior)
+                tri = self.triangulator.solve(px, conf, prior=prior, robust_px=self.robust_px)
         if self.guess_max_px > 0 and guesses.any():
             self._fill_from_guesses(tri, px, conf, px_all, conf_all, guesses, stamp_ns)
         if relabelled and self.gate is not None and stamp_ns is not None:
@@ -171,7 +178,7 @@ class EffectorsCore:
         keeps = self.gate.continues(t_s, tri.points)
         if keeps.all():
             return
-        alt = self.triangulator.solve(px, conf, prior=prior)
+        alt = self.triangulator.solve(px, conf, prior=prior, robust_px=self.robust_px)
         take = ~keeps & alt.present & self.gate.continues(t_s, alt.points)
         for p in np.flatnonzero(take):
             _take_point(tri, p, alt, p)
@@ -197,7 +204,8 @@ class EffectorsCore:
         if not rows:
             return
         trial_px = np.where(guesses[rows][..., None], px_all[rows], px[rows])
-        trial = self.triangulator.solve(trial_px, np.where(guesses[rows], conf_all[rows], conf[rows]))
+        trial = self.triangulator.solve(trial_px, np.where(guesses[rows], conf_all[rows], conf[rows]),
+                                        robust_px=None if self.robust_px is None else self.robust_px[rows])
         for k, p in enumerate(rows):
             measured = trial.used[k] & ~guesses[p]
             if not (trial.present[k] and measured.any()):

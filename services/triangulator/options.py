@@ -9,6 +9,11 @@ from kagami.runtime.errors import ConfigError
 # `kagami bench triangulator --accuracy --source projected --noise-px 1.5`), while the studio's
 # partly occluded hands give 3-5 px residuals with 2-5 cm 3D errors (end to end through the tracker).
 SMOOTHING_DEFAULTS = {"min_cutoff": 1.0, "beta": 10.0, "d_cutoff": 1.0, "max_gap_s": 0.5}
+# Why these: a clean hand blob's centroid lies within 0.3 px (median) of the hand's projection, a
+# face's within 0.9 px (each view sees another part of the head); the polish starts at about 1.5
+# times that (CMU clip, 3 cameras: hands 0.03-0.08 cm better, face within 0.01 cm; see
+# docs/captured-motion.md)
+ROBUST_DEFAULTS = {"face": 1.5, "hands": 0.5}
 GATE_DEFAULTS = {"max_accel_m_s2": 50.0, "slack_m": 0.03, "relock_frames": 3, "max_gap_s": 0.5,
                  "max_speed_m_s": 6.0}
 
@@ -36,6 +41,8 @@ class Options:
     smoothing: dict | None = None       # None | {min_cutoff: Hz, beta: Hz per m/s, d_cutoff: Hz, max_gap_s}
     motion_gate: dict | None = dataclasses.field(default_factory=dict)  # None (off) | {max_accel_m_s2,
     #                                     slack_m, relock_frames, max_gap_s, max_speed_m_s}: jumps -> missing
+    robust: dict | None = dataclasses.field(default_factory=dict)  # None (off) | {face, hands}: px
+    #                                     above which a view of a 3+-view point counts less (Huber)
     panel: str | None = "panel.yaml"    # the marker panel (relative to config/), or None for no panel
     panel_method: str = "triangulate"   # triangulate (corners + Kabsch) | pnp (per view, fused)
     cameras: str | None = None          # a cameras.yaml overriding the pipeline's rig
@@ -52,6 +59,7 @@ class Options:
                 raise ConfigError(f"triangulator option {name}={value}: must be > 0")
         _map_option("smoothing", self.smoothing, SMOOTHING_DEFAULTS, "null")
         _map_option("motion_gate", self.motion_gate, GATE_DEFAULTS, "null (off)")
+        _map_option("robust", self.robust, ROBUST_DEFAULTS, "null (off)")
 
     @property
     def smoothing_settings(self) -> dict | None:
@@ -60,3 +68,7 @@ class Options:
     @property
     def gate_settings(self) -> dict | None:
         return _map_option("motion_gate", self.motion_gate, GATE_DEFAULTS, "null (off)")
+
+    @property
+    def robust_settings(self) -> dict | None:
+        return _map_option("robust", self.robust, ROBUST_DEFAULTS, "null (off)")

@@ -39,7 +39,8 @@ def build(options: Options, rig: CameraRig | None) -> tuple[EffectorsCore, ViewJ
                              panel_method=options.panel_method, smoothing=smoothing,
                              motion_gate=options.gate_settings,
                              min_blob_confidence=options.min_blob_confidence,
-                             agree_labels=options.agree_labels, guess_max_px=options.guess_max_px)
+                             agree_labels=options.agree_labels, guess_max_px=options.guess_max_px,
+                             robust=options.robust_settings)
         joiner = ViewJoiner(join=options.join, deadline_ms=options.deadline_ms,
                             stamp_tolerance_ms=options.stamp_tolerance_ms,
                             cameras=rig.names, kinds=("blobs",))

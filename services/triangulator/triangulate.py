@@ -21,6 +21,14 @@ point is solved again, while at least ``min_views`` views remain.  A point that 
 inconsistent with only two views
 left, or that fewer than two views saw, is missing (NaN): never guessed.
 
+A point made from three views or more is then polished (``robust_px``, per point): twice, each
+view's weight is scaled by ``min(1, robust_px / residual)`` (Huber's weights, residual in pixels) and
+the point solved again.  A view within the threshold can still be off by a few pixels (a hand partly
+hidden behind its sleeve in one view: that view's centroid is the visible part's, 4-5 px from the
+hand's, while the other two agree within half a pixel); plain least squares splits that error over
+all the views, the polish leaves it with the view it came from.  Two views cannot tell which of them
+is off, so a two-view point is never polished.
+
 Shapes: ``M`` points, ``V`` cameras (in the order the Triangulator was built with).  NaN = not seen.
 """
 from __future__ import annotations
@@ -232,7 +240,8 @@ class Triangulator:
 
     # --- the whole solve -------------------------------------------------------------------------
     def solve(self, pixels: np.ndarray, confidence: np.ndarray | None = None,
-              reject: bool = True, prior: np.ndarray | None = None) -> Triangulation:
+              reject: bool = True, prior: np.ndarray | None = None,
+              robust_px: np.ndarray | None = None) -> Triangulation:
         """Triangulate M points seen (or not: NaN) by the V cameras.
 
         Args:
@@ -243,6 +252,8 @@ class Triangulator:
             reject: run the rejection loop (False: use every view that saw the point).
             prior: (M, 3) where each point was last seen (NaN: unknown), to break ties between
                 equally large sets of agreeing views (three views or more only).
+            robust_px: (M,) pixels, the residual above which a view of a point made from three
+                views or more counts less (see the module docstring); None or 0: not polished.
         Returns:
             a :class:`Triangulation`.
         """
@@ -289,7 +300,25 @@ class Triangulator:
             points[sub] = p_sub
             ok = np.isfinite(p_sub).all(axis=1)
             res[sub] = self.reprojection(np.where(ok[:, None], p_sub, 0.0), norm[sub])
+        if robust_px is not None:
+            self._polish(points, res, dirs, norm, used, cw, np.asarray(robust_px, np.float64))
         return self._result(points, res, seen, used, confidence)
+
+    def _polish(self, points, res, dirs, norm, used, conf, scale_px, rounds: int = 2) -> None:
+        """Huber re-weighting of the points made from three views or more (``points`` (M, 3) and
+        ``res`` (M, V) updated in place); ``scale_px`` (M,), 0 where a point is not polished."""
+        rows = np.flatnonzero((used.sum(axis=1) >= 3) & np.isfinite(points).all(axis=1) & (scale_px > 0))
+        if not len(rows):
+            return
+        base = used[rows] * (1.0 if conf is None else conf[rows])           # (R, V)
+        k = scale_px[rows, None]
+        p, r = points[rows], res[rows]
+        for _ in range(rounds):
+            w = base * np.minimum(1.0, k / np.maximum(np.nan_to_num(r, nan=0.0), 1e-9))
+            new = closest_point(self.centers, dirs[rows], w)
+            p = np.where(np.isfinite(new).all(axis=1)[:, None], new, p)
+            r = self.reprojection(p, norm[rows])
+        points[rows], res[rows] = p, r
 
     def _result(self, points, res, seen, used, confidence) -> Triangulation:
         n_used = used.sum(axis=1)

@@ -1,6 +1,8 @@
 """A hand too small to be a blob in a far camera is found along another camera's ray through it
 (the CMU clip on the room rig: 6-11 skin pixels at 4-5 m, issue 9); nothing is found where the
 other camera's ray crosses no free skin within reach of the face."""
+import dataclasses
+
 import cv2
 import numpy as np
 import pytest
@@ -61,6 +63,27 @@ def test_a_hand_of_a_few_pixels_is_found_on_the_other_views_ray(guide, far):
     assert found["source"] == "guided" and found["confidence"] < 0.5
     assert np.linalg.norm(np.array(found["centroid"]) - rig[far].project(LEFT[None])[0]) < 1.5
     assert blobs["right_hand"]["source"] == "blob", "the tracked hand is left as it was"
+
+
+@pytest.mark.parametrize("cut", [False, True])
+def test_a_hand_the_image_border_cuts_is_found_with_the_trust_of_a_cut_blob(cut):
+    """The CMU clip 1.25 m off, 3 cameras (frames 577-595, issue 9): the right hand entering cam2
+    at the image border was found along cam0's ray and reported with a found hand's confidence,
+    its centroid 4-10 px inward of the hand's, and pulled the 3D point 1 cm off.  Cut by the
+    border, it counts as the tracker counts a cut blob of its own."""
+    rig = CameraRig.load(config_dir() / "cameras" / "room3.yaml")
+    far = rig["cam1"]
+    if cut:                                  # the image ends at the hand's last pixel column
+        u = int(round(far.project(LEFT[None])[0, 0]))
+        far = dataclasses.replace(far, image_size=(u + 2, far.image_size[1]))
+    state, blobs = _far_view(far, left_hand_at=LEFT, left_hand_px=4)
+    states = {"cam1": state, "cam0": CameraTracker(rig["cam0"])}
+    search = GuidedSearch()
+    search.after_step("cam0", 7, _guide(rig["cam0"]), states)
+    assert search.after_step("cam1", 7, blobs, states) == 1
+    found = blobs["left_hand"]
+    assert found["source"] == "guided"
+    assert found["confidence"] == pytest.approx(0.25 if cut else 0.45, abs=0.01)
 
 
 @pytest.mark.parametrize("why", ["no skin there", "the right hand's blob", "out of reach", "a stale guide"])

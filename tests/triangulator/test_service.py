@@ -132,6 +132,8 @@ def test_bad_options_are_refused(rig2):
         run([], None)
     with pytest.raises(ConfigError, match="join"):
         run([], rig2, join="nearest")
+    with pytest.raises(ConfigError, match="robust.*face, hands"):
+        run([], rig2, robust={"hand": 0.5})
 
 
 def test_a_predicted_blob_only_fills_a_hand_where_it_meets_the_measured_ray(rig2):

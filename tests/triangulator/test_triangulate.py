@@ -196,3 +196,34 @@ def test_of_two_views_either_of_which_can_go_the_less_confident_one_goes(along_m
     r = Triangulator(list(rig)).solve(px[None], np.array([[0.9, 0.9, 0.35]]))
     assert r.used[0].tolist() == [True, True, False]
     assert np.linalg.norm(r.points[0] - face) < 0.01
+
+
+@pytest.mark.parametrize("off_px", [2.0, 2.8])
+def test_a_view_a_few_pixels_off_within_the_threshold_counts_less_in_a_three_view_point(off_px):
+    """The CMU clip 1.25 m off, 3 cameras (frames 581-588 and 615-617, issue 9): cam2 saw the right
+    hand partly hidden by the torso, its centroid the visible part's, 4-5 px from the hand's, under
+    the 3 px threshold at the compromise point, while cam0 and cam1 agreed within half a pixel.
+    Plain least squares gave 1-1.5 cm, two cameras alone 0.2 cm.  The polish leaves the error with
+    the view it came from; without it (``robust_px`` None) the point is the plain least squares'."""
+    rig = CameraRig.load(config_dir() / "cameras" / "room3.yaml")
+    hand = np.array([-0.45, 0.55, 1.1])
+    px = np.stack([cam.project(hand[None])[0] for cam in rig])
+    px[2] += off_px * np.array([0.6, 0.8])
+    tri = Triangulator(list(rig))
+    conf = np.array([[0.9, 0.9, 0.45]])
+    plain = tri.solve(px[None], conf)
+    polished = tri.solve(px[None], conf, robust_px=np.array([0.5]))
+    assert plain.used[0].all() and polished.used[0].all(), "cam2 is within the threshold: not rejected"
+    err_plain, err = (np.linalg.norm(r.points[0] - hand) for r in (plain, polished))
+    assert err < 0.6 * err_plain
+    assert polished.view_residual_px[0, :2].max() < 0.5 * plain.view_residual_px[0, :2].max()
+    off = tri.solve(px[None], conf, robust_px=np.array([0.0]))
+    assert np.allclose(off.points, plain.points)
+
+
+def test_a_two_view_point_is_not_polished(rig2):
+    """Two views cannot tell which of them is off: the polish leaves a two-view point alone."""
+    X = body_points(20, seed=3)
+    px = observe(rig2, X, noise_px=1.5, seed=4)
+    tri = Triangulator(list(rig2))
+    assert np.allclose(tri.solve(px).points, tri.solve(px, robust_px=np.full(20, 0.3)).points)
