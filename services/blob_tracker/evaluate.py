@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 
 from .crossview import CrossView
-from .core import CameraTracker, share_skin
+from .core import CameraTracker
 from .segment import DISC3, components
 from .skin import PERMISSIVE_HI, PERMISSIVE_LO
 from .tracker import LABELS
@@ -116,11 +116,8 @@ def run_scenario(studio, rig, scenario: str, frames=None, options: dict | None =
                         for lab in LABELS], float)
         for name, img in fr.images.items():
             tr = trackers[name]
-            if tr.o.share_skin and tr.seeding != "final":
-                share_skin(trackers)
             t0 = time.perf_counter()
-            out = tr.step(img)
-            cross.after_step(name, i, out["blobs"], trackers)
+            out, _ = cross.step(name, i, img, trackers)
             t_ms.append((time.perf_counter() - t0) * 1e3)
             for k in stage:
                 stage[k].append(tr.timing_ms[k])

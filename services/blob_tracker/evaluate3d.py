@@ -27,7 +27,7 @@ import numpy as np
 from kagami.runtime.body import EFFECTORS
 
 from .crossview import CrossView
-from .core import CameraTracker, share_skin
+from .core import CameraTracker
 
 
 @dataclasses.dataclass
@@ -102,11 +102,7 @@ def run_chain(source, rig, frames=None, options: dict | None = None, fps: float 
         fr = source.frame(i)
         views = {}
         for name, img in fr.images.items():
-            tr = trackers[name]
-            if tr.o.share_skin and tr.seeding != "final":
-                share_skin(trackers)
-            out = tr.step(img)
-            cross.after_step(name, i, out["blobs"], trackers)
+            out, _ = cross.step(name, i, img, trackers)
             px, conf = np.full((3, 2), np.nan), np.zeros(3)
             for k, lab in enumerate(EFFECTORS):
                 b = out["blobs"][lab]

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from kagami.runtime.errors import ConfigError
 
-from .core import CameraTracker, check_frame, share_skin
+from .core import CameraTracker, check_frame
 from .crossview import CrossView
 from .errors import FrameError
 from .options import Options
@@ -89,11 +89,9 @@ class BlobTrackerShell:
             node.count("frames_resent")
             return last[2]
         state = self._state(cam_name, camera, msg.seq, node)
-        if self.options.share_skin and state.seeding != "final":
-            share_skin(self.states)
         t0 = time.perf_counter()
-        out = state.step(image)
-        for event in self.cross.after_step(cam_name, msg.seq, out["blobs"], self.states):
+        out, events = self.cross.step(cam_name, msg.seq, image, self.states)
+        for event in events:
             node.count(event)
         ms = (time.perf_counter() - t0) * 1e3
         self._watch_face(cam_name, state, out["blobs"]["face"] is not None, msg.stamp_ns, node)

@@ -160,9 +160,11 @@ def accuracy(args) -> int:
                              motion_gate=None if args.no_gate else GATE_DEFAULTS)
         rng = np.random.default_rng(args.seed)
         trackers = None
-        if args.source == "tracker":
+        if args.source == "tracker":      # the cameras tracked as the tracker service does
             from kagami.blob_tracker.core import CameraTracker
+            from kagami.blob_tracker.crossview import CrossView
             trackers = {c.name: CameraTracker(c) for c in rig}
+            cross = CrossView(rig, next(iter(trackers.values())).o)
         frames = range(0, min(studio.n_frames, args.frames or studio.n_frames), args.stride)
         errs = {p: [] for p in PARTS}
         present = {p: 0 for p in PARTS}
@@ -175,7 +177,7 @@ def accuracy(args) -> int:
                 truth = fr.truth
                 blobs, markers = {}, {}
                 for name, img in fr.images.items():
-                    out = trackers[name].step(img)
+                    out, _ = cross.step(name, i, img, trackers)
                     blobs[name] = _blob_arrays(out["blobs"])
                     markers[name] = parse_markers({"markers": out["markers"] or []}, [3, 7])
             else:
