@@ -32,7 +32,8 @@ import numpy as np
 from kagami.runtime.cameras import CameraRig
 from kagami.runtime.paths import config_dir
 
-from .core import PARTS, EffectorsCore
+from .core import PARTS, EffectorsCore, robust_scales
+from .options import ROBUST_DEFAULTS
 from .panel import PanelModel, parse_markers
 from .triangulate import Triangulator
 
@@ -102,7 +103,9 @@ def speed(n: int, repeat: int, seed: int) -> None:
             t_all = _time(all_pairs, px[: max(n // 4, 1)], repeat)
             rows.append((f"cv2.triangulatePoints, mean of {len(pairs)} pairs", t_all,
                          _rms_cm(np.stack([all_pairs(g) for g in px]), X)))
-        for label, kw in (("ours, rejection on", {}), ("ours, rejection off", {"reject": False})):
+        polish = {"robust_px": robust_scales(ROBUST_DEFAULTS)}
+        for label, kw in (("ours, rejection on", {}), ("ours, rejection off", {"reject": False}),
+                          ("ours, rejection on and polish (3+ views)", polish)):
             t = _time(lambda g: tri.solve(g, **kw), px, repeat)
             rows.append((label, t, _rms_cm(np.stack([tri.solve(g, **kw).points for g in px]), X)))
         if len(cams) > 2:

@@ -66,6 +66,14 @@ def parse_blobs(body: Mapping, rig: CameraRig) -> tuple[str, np.ndarray, np.ndar
     return cam, px, conf
 
 
+def robust_scales(robust: Mapping | None) -> np.ndarray | None:
+    """(3,) the polish's scale of each part (pixels, in :data:`PARTS` order) from ``{face, hands}``;
+    None for None (no polish)."""
+    if robust is None:
+        return None
+    return np.array([float(robust["face"] if part == "face" else robust["hands"]) for part in PARTS])
+
+
 def _take_point(dst, p: int, src, k: int) -> None:
     """Point ``p`` of the triangulation ``dst`` becomes point ``k`` of ``src`` (in place)."""
     for name in ("points", "residual_px", "view_residual_px", "used", "rejected", "confidence"):
@@ -117,8 +125,7 @@ class EffectorsCore:
         self.filter = OneEuroFilter(len(PARTS), **dict(smoothing)) if smoothing is not None else None
         self.gate = MotionGate(len(PARTS), **dict(motion_gate)) if motion_gate is not None else None
         self.min_conf = float(min_blob_confidence)
-        self.robust_px = None if robust is None else np.array(
-            [float(robust["face"] if part == "face" else robust["hands"]) for part in PARTS])   # (3,)
+        self.robust_px = robust_scales(robust)
         self.guess_max_px = float(guess_max_px)
         self.points_from_guesses = 0
         self.points_as_labelled = 0
