@@ -11,8 +11,8 @@ from kagami.runtime.errors import ConfigError
 SMOOTHING_DEFAULTS = {"min_cutoff": 1.0, "beta": 10.0, "d_cutoff": 1.0, "max_gap_s": 0.5}
 # Why these: a clean hand blob's centroid lies within 0.3 px (median) of the hand's projection, a
 # face's within 0.9 px (each view sees another part of the head); the polish starts at about 1.5
-# times that (CMU clip, 3 cameras: hands 0.03-0.08 cm better, face within 0.01 cm; see
-# docs/captured-motion.md)
+# times that (CMU clip, 3 cameras: hands 0.01-0.08 cm better at four placements, one hand 0.03 cm
+# worse at the fifth, face within 0.01 cm; see docs/captured-motion.md)
 ROBUST_DEFAULTS = {"face": 1.5, "hands": 0.5}
 GATE_DEFAULTS = {"max_accel_m_s2": 50.0, "slack_m": 0.03, "relock_frames": 3, "max_gap_s": 0.5,
                  "max_speed_m_s": 6.0}
