@@ -150,6 +150,24 @@ def report(c, area, bbox, theta, conf, tid, merged_with, source="blob") -> dict:
             "source": source}
 
 
+def tall_columns_centre(seg: Segmentation, cand, frac: float = 0.8) -> np.ndarray | None:
+    """Full-res [u, v] centroid of candidate ``cand``'s pixels in the columns at least ``frac`` as
+    tall as its tallest column; None if it has none."""
+    unit = 1.0 / seg.scale
+    shift = 0.5 * (unit - 1.0)
+    h, w = seg.labels.shape
+    bx, by, bw, bh = cand.bbox
+    x0, y0 = max(0, int(bx / unit) - 1), max(0, int(by / unit) - 1)
+    x1, y1 = min(w, int((bx + bw) / unit) + 2), min(h, int((by + bh) / unit) + 2)
+    comp = seg.labels[y0:y1, x0:x1] == cand.index
+    heights = comp.sum(axis=0)
+    if not heights.any():
+        return None
+    tall = heights >= frac * heights.max()
+    ys, xs = np.nonzero(comp & tall[None, :])
+    return np.array([xs.mean() + x0, ys.mean() + y0]) * unit + shift
+
+
 def _mean_shift(seg: Segmentation, index: int, start: np.ndarray, size: np.ndarray, steps: int = 4) -> np.ndarray:
     """Centroid of component ``index``'s pixels in a window of ``size`` (full-res w, h) moved from
     ``start`` (full-res [u, v]) a few mean-shift steps; the start if the window holds none."""

@@ -15,7 +15,9 @@ blob (0.15).  Every report says how it was found (``source``) and with whom it s
 (``merged_with``), so the triangulator can weigh or reject it.  Otherwise the label is reported
 missing (``None``): never invented.  A blob cut by the image border to less than 60 % of the
 label's area (a hand leaving the view) is still followed but reported missing: its centroid is not
-the hand's; one mostly in view reports with confidence 0.5.
+the hand's; one mostly in view reports with confidence 0.5.  A face blob much wider than tall
+(``FACE_WIDE``) that no hand track shares holds a hand at its side that no track knows of yet (a
+hand held beside the face from the start): the face is placed by the blob's tallest columns.
 
 Lost labels are re-acquired with priors from the calibration: the face near where the rest pose
 projects (or the whole-image search last found it) and about the size it should have, or near where
@@ -35,7 +37,7 @@ import numpy as np
 from kagami.runtime.body import EFFECTORS
 
 from . import appearance
-from .merge import report
+from .merge import report, tall_columns_centre
 from .merge import resolve
 from .segment import Segmentation
 from .views import face_prior, lateral_fn, side_sign  # noqa: F401  (re-exported)
@@ -53,6 +55,10 @@ OTHER_HAND_CLAIM_COST = 6.0
 FACE_UNPLACED_FRAMES = 2   # a face track a merge cannot place this many frames in a row is dropped
 BLOB_CONF = 0.9            # a blob's report
 BORDER_CONF = 0.5          # one cut by the image border (its centroid lies inward of the part's)
+# a face blob this much wider than tall has a hand merged at its side (a face is taller than wide,
+# 0.062 x 0.082 m): the CMU clip centred, frames 1-8, the left hand held beside the face from the
+# start, before any hand track could share the blob; its centroid lay 3.3 px toward the hand
+FACE_WIDE = 1.2
 
 
 @dataclasses.dataclass
@@ -398,8 +404,13 @@ class LabelTracker:
                 conf = (BLOB_CONF if not cand.border else BORDER_CONF) * (0.7 if was_lost else 1.0)
                 if image is not None and conf >= 0.8 and (tr.template is None or tr.frames_tracked % 3 == 0):
                     tr.template = appearance.grab(gray.get(), seg.labels, cand.index, seg.scale, cand.bbox, new)
+                placed = new
+                if t == FACE and cand.bbox[2] > FACE_WIDE * cand.bbox[3]:
+                    # a face blob wider than tall holds something at its side: the face is its tallest part
+                    placed = tall_columns_centre(seg, cand)
+                    placed = new if placed is None else placed
                 # mostly out of view: its centroid is not the part's; followed, but reported missing
-                out[tr.label] = None if truncated else report(new, cand.area, cand.bbox, cand.orientation_rad,
+                out[tr.label] = None if truncated else report(placed, cand.area, cand.bbox, cand.orientation_rad,
                                                               conf, tr.track_id, [])
             tr.missing = 0
             tr.frames_tracked += 1
