@@ -306,8 +306,10 @@ class Triangulator:
 
     def _polish(self, points, res, dirs, norm, used, conf, scale_px, rounds: int = 2) -> None:
         """Huber re-weighting of the points made from three views or more (``points`` (M, 3) and
-        ``res`` (M, V) updated in place); ``scale_px`` (M,), 0 where a point is not polished."""
-        rows = np.flatnonzero((used.sum(axis=1) >= 3) & np.isfinite(points).all(axis=1) & (scale_px > 0))
+        ``res`` (M, V) updated in place); ``scale_px`` (M,), 0 where a point is not polished.  A
+        point whose views are all within its scale keeps its weights, so it is left as it is."""
+        over = (np.where(used, np.nan_to_num(res, nan=0.0), 0.0) > scale_px[:, None]).any(axis=1)
+        rows = np.flatnonzero((used.sum(axis=1) >= 3) & np.isfinite(points).all(axis=1) & (scale_px > 0) & over)
         if not len(rows):
             return
         base = used[rows] * (1.0 if conf is None else conf[rows])           # (R, V)
