@@ -55,7 +55,7 @@ import cv2
 from .agreement import HANDS, ray_gap, ray_meet
 from .face_search import FACE_AREA_M2
 from .merge import is_clean, report
-from .segment import DISC5, components
+from .segment import DISC5, components, touches_border
 from .tracker import BLOB_CONF, BORDER_CONF, LABELS, LEFT, RIGHT
 
 
@@ -334,6 +334,6 @@ class GuidedSearch:
             claimed[y0:y1, x0:x1][comp == best] = 255
         box = (int((x + x0) * unit), int((y + y0) * unit), int(bw * unit), int(bh * unit))
         track = state.tracker.tracks[LABELS.index(lab)]
-        cut = x + x0 == 0 or y + y0 == 0 or x + x0 + bw == w or y + y0 + bh == h
+        cut = touches_border(x + x0, y + y0, bw, bh, w, h)
         conf = self.confidence * (BORDER_CONF / BLOB_CONF if cut else 1.0)
         return report(centre, area * unit * unit, box, 0.0, conf, track.track_id, [], source="guided")

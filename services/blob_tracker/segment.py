@@ -84,6 +84,12 @@ def components(mask: np.ndarray):
     return cv2.connectedComponentsWithStatsWithAlgorithm(mask, 8, cv2.CV_32S, cv2.CCL_GRANA)
 
 
+def touches_border(x: int, y: int, bw: int, bh: int, w: int, h: int) -> bool:
+    """A component's bounding box (x, y, bw, bh) reaches the edge of a (w, h) image: the part may go
+    on outside it, and its centroid lies inward of the part's."""
+    return x == 0 or y == 0 or x + bw == w or y + bh == h
+
+
 def restore_held(raw: np.ndarray, opened: np.ndarray, hold: np.ndarray, min_px: int = 4) -> np.ndarray:
     """``opened`` (the (h, w) uint8 skin mask ``raw`` after its 3x3 opening) with the blobs of
     ``raw`` that the opening erased whole put back, where they overlap ``hold`` (a track's region
@@ -214,7 +220,7 @@ class Segmenter:
             moving = cv2.countNonZero(cv2.bitwise_and(fg[y:y + bh, x:x + bw], comp)) / n_px
             skin_mean = (cv2.mean(prob[y:y + bh, x:x + bw], mask=comp)[0] / 255.0
                          if prob is not None else 0.5)
-            border = x == 0 or y == 0 or x + bw == w or y + bh == h
+            border = touches_border(x, y, bw, bh, w, h)
             res = self._refine(image, comp, x, y, unit) if self.refine and unit > 1.0 else None
             if res is None:
                 res = moments_blob(comp, offset=(x * unit + shift, y * unit + shift), unit=unit)
